@@ -1,0 +1,2 @@
+"""quadgen: a generated, verified sequential CBF-CLF-QP controller for a 3D quadrotor."""
+__version__ = "0.1.0"
