@@ -1,4 +1,5 @@
-"""Emit the kernels of :mod:`symbolic.registry` as C: ``python -m symbolic.generate [OUTDIR]``.
+"""Emit the kernels of :mod:`symbolic.registry` as C: ``python -m symbolic.generate [OUTDIR]``
+(``--check [DIR]`` compares a fresh generation with DIR, default ``generated/``).
 
 Writes, deterministically, ``quadgen_kernels.c``, ``quadgen_kernels.h`` and ``manifest.json``
 (per kernel: name, C symbol, inputs and outputs with sizes; the CasADi version; a SHA-256 of
@@ -88,8 +89,39 @@ def generate(outdir=DEFAULT_OUT):
     return [outdir / (BASENAME + ".c"), outdir / (BASENAME + ".h"), outdir / "manifest.json"]
 
 
+def check(committed=DEFAULT_OUT):
+    """Regenerate into a temporary folder and compare with the committed files.
+
+    Returns 0 when identical, 1 on any difference, and 0 with a SKIP message when the
+    installed CasADi differs from the one the manifest was generated with (its output may
+    differ textually without any change to the math).
+    """
+    committed = Path(committed)
+    recorded = json.loads((committed / "manifest.json").read_text())["casadi_version"]
+    if recorded != ca.__version__:
+        print(f"check-generated: SKIP: installed CasADi {ca.__version__} != manifest's {recorded}; "
+              f"install casadi=={recorded} to check")
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = generate(tmp)
+        bad = []
+        for p in fresh:
+            old = committed / p.name
+            if not old.exists() or old.read_bytes() != p.read_bytes():
+                bad.append(p.name)
+        extra = sorted({p.name for p in committed.iterdir()} - {p.name for p in fresh})
+    if bad or extra:
+        print("check-generated: FAIL: generated/ is stale: " + ", ".join(bad + [f"unexpected {e}" for e in extra]))
+        print("  run `make generate` and commit the result with the change that caused it")
+        return 1
+    print(f"check-generated: OK ({len(fresh)} files identical, CasADi {ca.__version__})")
+    return 0
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--check":
+        sys.exit(check(Path(argv[1]) if len(argv) > 1 else DEFAULT_OUT))
     out = Path(argv[0]) if argv else DEFAULT_OUT
     if ca.__version__ != CASADI_PIN:
         print(f"warning: generating with CasADi {ca.__version__}, pinned {CASADI_PIN}", file=sys.stderr)
