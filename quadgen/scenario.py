@@ -1,0 +1,260 @@
+"""Scenario files: the paper's experiments (and yours) as TOML.
+
+``load("static")`` / ``load("dynamic")`` read the files shipped in ``quadgen/scenarios/``;
+``load("path/to/file.toml")`` reads your own. The tables:
+
+``name, description, duration, seed``
+``[rates]``      ``control_hz`` (ZOH control rate), ``plant_substeps`` (RK4 steps per period)
+``[reference]``  ``kind = "line"`` (``origin``, ``velocity``), ``"circle"`` (``center``, ``radius``,
+                 ``omega``, ``phase``: ``x_d = c + r [−sin(ωt+φ), cos(ωt+φ), 0]``) or ``"hover"``
+                 (``position``); all with a constant ``yaw``
+``[start]``      ``position``, ``velocity``, ``yaw``, ``omega`` — any omitted key hovers at the
+                 reference at t = 0 (position x_d(0), zero velocity, R = Rz(ψ_d(0)), Ω = 0)
+``[obstacles]``  ``kind = "static"`` (``count, box, radius, start_margin``; see
+                 :func:`quadgen.obstacles.static_field`), ``"shooting"`` (``n_waves, per_wave, period,
+                 first_wave, box, walls, radius, speed, spawn_margin``; see
+                 :func:`quadgen.obstacles.shooting_field`), ``"list"`` (``spheres = [{center,
+                 radius, velocity?}, …]``) or ``"none"``
+``[plots]``      ``snapshots`` (times of the snapshot panels)
+``[controller]`` nested overrides passed to ``Params.paper().with_overrides(...)``
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+from . import obstacles as _obs
+from .types import Reference
+
+BUILTIN = ("static", "dynamic")
+
+
+# ---------------------------------------------------------------------------- references
+class Trajectory:
+    """A flat-output reference: ``sample(t)`` gives x, v, a, jerk, snap ((K, 3) for array t)."""
+
+    yaw = 0.0
+
+    def sample(self, t):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __call__(self, t):
+        """The :class:`~quadgen.types.Reference` at time t."""
+        x, v, a, j, s = self.sample(float(t))
+        return Reference(x=x, v=v, a=a, yaw=self.yaw, jerk=j, snap=s)
+
+
+class Line(Trajectory):
+    def __init__(self, origin, velocity, yaw=0.0):
+        self.origin = np.array(origin, dtype=float).reshape(3)
+        self.velocity = np.array(velocity, dtype=float).reshape(3)
+        self.yaw = float(yaw)
+
+    def sample(self, t):
+        t = np.asarray(t, dtype=float)
+        tt = t[..., None]
+        z = np.zeros(t.shape + (3,))
+        return self.origin + self.velocity * tt, self.velocity + z, z, z.copy(), z.copy()
+
+
+class Hover(Line):
+    def __init__(self, position, yaw=0.0):
+        super().__init__(position, (0.0, 0.0, 0.0), yaw)
+
+
+class Circle(Trajectory):
+    """``x_d = c + r [−sin θ, cos θ, 0]``, θ = ωt + φ (the paper's §6.2 circle for c = (0, 5, 1.5),
+    r = 1, ω = 0.5, φ = 0)."""
+
+    def __init__(self, center, radius, omega, phase=0.0, yaw=0.0):
+        self.center = np.array(center, dtype=float).reshape(3)
+        self.radius = float(radius)
+        self.omega = float(omega)
+        self.phase = float(phase)
+        self.yaw = float(yaw)
+
+    def sample(self, t):
+        t = np.asarray(t, dtype=float)
+        th = self.omega * t + self.phase
+        s, c, z = np.sin(th), np.cos(th), np.zeros_like(th)
+        r, w = self.radius, self.omega
+
+        def vec(a, b):
+            return np.stack([a, b, z], axis=-1)
+
+        return (self.center + r * vec(-s, c), r * w * vec(-c, -s), r * w ** 2 * vec(s, -c),
+                r * w ** 3 * vec(c, s), r * w ** 4 * vec(-s, c))
+
+
+def make_trajectory(spec):
+    spec = dict(spec)
+    kind = spec.pop("kind", "line")
+    try:
+        cls = {"line": Line, "circle": Circle, "hover": Hover}[kind]
+    except KeyError:
+        raise ValueError(f"unknown reference kind {kind!r}; choose line, circle or hover") from None
+    try:
+        return cls(**spec)
+    except TypeError as e:
+        raise ValueError(f"bad [reference] table for kind {kind!r}: {e}") from None
+
+
+# ---------------------------------------------------------------------------- scenario
+@dataclass
+class Scenario:
+    name: str
+    duration: float
+    seed: int = 0
+    description: str = ""
+    rates: dict = field(default_factory=dict)
+    reference: dict = field(default_factory=dict)
+    start: dict = field(default_factory=dict)
+    obstacles: dict = field(default_factory=lambda: {"kind": "none"})
+    plots: dict = field(default_factory=dict)
+    controller: dict = field(default_factory=dict)
+    source: str = ""
+
+    def __post_init__(self):
+        self.duration = float(self.duration)
+        self.seed = int(self.seed)
+        if self.duration <= 0.0:
+            raise ValueError(f"duration must be > 0, got {self.duration}")
+        if self.control_hz <= 0 or self.plant_substeps < 1:
+            raise ValueError("[rates] needs control_hz > 0 and plant_substeps >= 1")
+        self.trajectory = make_trajectory(self.reference)
+        kind = self.obstacles.get("kind", "none")
+        if kind not in ("static", "shooting", "none", "list"):
+            raise ValueError(f"unknown obstacles kind {kind!r}; choose static, shooting, list or none")
+
+    # -- rates
+    @property
+    def control_hz(self):
+        return float(self.rates.get("control_hz", 1000.0))
+
+    @property
+    def dt(self):
+        return 1.0 / self.control_hz
+
+    @property
+    def plant_substeps(self):
+        return int(self.rates.get("plant_substeps", 1))
+
+    @property
+    def n_ticks(self):
+        return int(round(self.duration * self.control_hz))
+
+    @property
+    def snapshots(self):
+        snaps = self.plots.get("snapshots")
+        if snaps is None:
+            snaps = np.linspace(0.0, self.duration, 5)
+        return [min(float(s), self.duration) for s in snaps]
+
+    # -- construction of the run
+    def initial_state(self):
+        """Flat (18,) initial state (DESIGN §5: hovering at x_d(0), R = Rz(ψ_d))."""
+        x0 = self.trajectory.sample(0.0)[0]
+        pos = np.array(self.start.get("position", x0), dtype=float)
+        vel = np.array(self.start.get("velocity", (0.0, 0.0, 0.0)), dtype=float)
+        yaw = float(self.start.get("yaw", self.trajectory.yaw))
+        omega = np.array(self.start.get("omega", (0.0, 0.0, 0.0)), dtype=float)
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return np.concatenate([pos, vel, R.reshape(9), omega])
+
+    def make_field(self, seed=None):
+        """The scenario's :class:`~quadgen.obstacles.ObstacleField` for ``seed``."""
+        seed = self.seed if seed is None else int(seed)
+        spec = dict(self.obstacles)
+        kind = spec.pop("kind", "none")
+        if kind == "none":
+            return _obs.ObstacleField(np.zeros((0, 3)), np.zeros(0))
+        if kind == "static":
+            obs = _obs.static_field(
+                seed, n=int(spec.get("count", 40)), box=_box(spec.get("box", _obs.STATIC_BOX)),
+                radius=tuple(spec.get("radius", (0.25, 1.0))),
+                start=tuple(self.initial_state()[0:3]), margin=float(spec.get("start_margin", 0.3)))
+            f = _obs.ObstacleField.from_obstacles(obs)
+            f.meta.update(kind="static", seed=seed)
+            return f
+        if kind == "shooting":
+            return _obs.shooting_field(
+                seed, n_waves=int(spec.get("n_waves", 6)), per_wave=int(spec.get("per_wave", 2)),
+                period=float(spec.get("period", 2.0)), first_wave=float(spec.get("first_wave", 0.0)),
+                box=_box(spec.get("box", _obs.DYNAMIC_BOX)),
+                walls=tuple(spec.get("walls", ("x-", "x+", "y-", "y+"))),
+                radius=tuple(spec.get("radius", (0.25, 0.5))), speed=float(spec.get("speed", 1.5)),
+                spawn_margin=float(spec.get("spawn_margin", 0.3)))
+        # list
+        from .types import Obstacle
+
+        spheres = [Obstacle(center=s["center"], radius=s["radius"], velocity=s.get("velocity"))
+                   for s in spec.get("spheres", [])]
+        f = _obs.ObstacleField.from_obstacles(spheres)
+        f.meta.update(kind="list")
+        return f
+
+    def params(self):
+        """Controller parameters: ``Params.paper().with_overrides(self.controller)``."""
+        from .params import Params
+
+        p = Params.paper()
+        return p.with_overrides(copy.deepcopy(self.controller)) if self.controller else p
+
+    def replace(self, **changes):
+        """A copy with top-level fields changed (e.g. ``duration``, ``seed``, ``obstacles``)."""
+        d = {k: copy.deepcopy(getattr(self, k)) for k in
+             ("name", "duration", "seed", "description", "rates", "reference", "start", "obstacles",
+              "plots", "controller", "source")}
+        d.update(changes)
+        return Scenario(**d)
+
+    def to_dict(self):
+        return {k: copy.deepcopy(getattr(self, k)) for k in
+                ("name", "description", "duration", "seed", "rates", "reference", "start",
+                 "obstacles", "plots", "controller")}
+
+
+def _box(b):
+    b = tuple(tuple(float(v) for v in row) for row in b)
+    if len(b) != 3 or any(len(r) != 2 for r in b):
+        raise ValueError(f"box must be [[xlo, xhi], [ylo, yhi], [zlo, zhi]], got {b}")
+    return b
+
+
+_KEYS = {"name", "description", "duration", "seed", "rates", "reference", "start", "obstacles",
+         "plots", "controller"}
+
+
+def from_dict(d, source=""):
+    unknown = set(d) - _KEYS
+    if unknown:
+        raise ValueError(f"unknown scenario keys {sorted(unknown)} in {source or 'scenario'}; "
+                         f"expected {sorted(_KEYS)}")
+    if "duration" not in d or "reference" not in d:
+        raise ValueError(f"scenario {source or ''} needs at least 'duration' and a [reference] table")
+    d = dict(d)
+    d.setdefault("name", Path(source).stem if source else "custom")
+    return Scenario(source=str(source), **d)
+
+
+def load(name_or_path):
+    """A built-in scenario by name ('static', 'dynamic') or a TOML file path."""
+    s = str(name_or_path)
+    if s in BUILTIN:
+        text = resources.files("quadgen").joinpath("scenarios", f"{s}.toml").read_text(encoding="utf-8")
+        return from_dict(tomllib.loads(text), source=f"builtin:{s}")
+    p = Path(s)
+    if not p.is_file():
+        raise FileNotFoundError(f"no scenario {s!r}: not one of {BUILTIN} and not a file")
+    with open(p, "rb") as fh:
+        return from_dict(tomllib.load(fh), source=str(p))
