@@ -129,6 +129,16 @@ class ObstacleField:
         dt = np.where(np.isfinite(self.t_launch), np.maximum(t - self.t_launch, 0.0), t)
         return self.centers + self.velocities * dt[:, None]
 
+    def positions_at(self, ts):
+        """(K, N, 3) centres at the times ts (K,) (vectorised :meth:`positions`)."""
+        ts = np.asarray(ts, dtype=float)[:, None]
+        dt = np.where(np.isfinite(self.t_launch), np.maximum(ts - self.t_launch, 0.0), ts)
+        return self.centers + self.velocities * dt[..., None]
+
+    def active_at(self, ts):
+        """(K, N) bool: :meth:`active` at the times ts."""
+        return (self.t_launch <= np.asarray(ts, dtype=float)[:, None]) & ~self.skipped
+
     def launch(self, t, x):
         """Fix the velocity of every aimed obstacle with ``t_launch ≤ t`` that has not been
         launched yet: ``speed`` toward the quadrotor position ``x`` at this instant. An obstacle

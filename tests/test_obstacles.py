@@ -117,3 +117,16 @@ def test_segment_clearance_batched():
     assert out.shape == (K, N)
     for k in range(K):
         assert np.allclose(out[k], segment_clearance(x0[k], x1[k], c0[k], c1[k], r))
+
+
+def test_vectorised_positions_and_active():
+    f = shooting_field(2)
+    f.launch(0.0, [0.0, 6.0, 1.5])
+    f.launch(2.0, [0.5, 5.5, 1.5])
+    ts = np.array([0.0, 1.0, 2.0, 3.5])
+    P, A = f.positions_at(ts), f.active_at(ts)
+    for k, t in enumerate(ts):
+        assert np.allclose(P[k], f.positions(t))
+        assert np.array_equal(A[k], f.active(t))
+    g = ObstacleField.from_obstacles([Obstacle(center=[0, 0, 0], radius=0.5, velocity=[1.0, 0, 0])])
+    assert np.allclose(g.positions_at([2.0])[0, 0], [2.0, 0, 0]) and g.active_at([0.0]).all()

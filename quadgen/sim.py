@@ -1,0 +1,324 @@
+"""The closed loop: scenario → obstacle field → controller at a fixed rate → plant → log.
+
+    result = quadgen.sim.run(quadgen.scenario.load("static"), seed=3)
+    result.summary["min_clearance_m"];  result.save("runs/static-3")
+
+Every control tick k (t_k = k·dt):
+
+1. aimed (shooting) obstacles due at t_k are launched toward the vehicle's position x(t_k);
+2. the controller gets the state, the reference and the (K, 12) kernel rows of every obstacle
+   that exists at t_k (sensing — which of them the vehicle sees — is the controller's job);
+3. (F, M) are held for one period while the plant takes ``plant_substeps`` RK4 steps.
+
+Afterwards the clearance ``‖x − x_o‖ − radius`` is measured on every plant step as the exact
+minimum over the step of the linearly interpolated relative motion
+(:func:`quadgen.obstacles.segment_clearance`), not only at the ticks.
+
+Outputs (:meth:`SimResult.save`): ``log.npz`` (one row per tick; see :data:`LOG_FIELDS`) and
+``summary.json`` (:data:`SUMMARY_KEYS` plus a few extras).
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import obstacles as _obs
+from .dynamics import Plant
+from .types import Reference, State
+
+STATUS = ("optimal", "relaxed", "fallback")
+STATUS_CODE = {s: i for i, s in enumerate(STATUS)}
+
+SUMMARY_KEYS = ("scenario", "seed", "duration_s", "steps", "min_clearance_m", "collided",
+                "tracking_rms_m", "final_error_m", "attitude_error_max_rad", "relaxed_steps",
+                "fallback_steps", "wall_time_s", "realtime_factor")
+
+LOG_FIELDS = {
+    "t": "(n+1,) tick times [s]",
+    "X": "(n+1, 18) state at the ticks [x, v, R row-major, Omega]",
+    "xd": "(n+1, 3) reference position", "vd": "(n+1, 3) reference velocity",
+    "yaw_d": "() reference yaw",
+    "F": "(n,) thrust command [N]", "M": "(n, 3) moment command [N m]",
+    "F_c": "(n,) position-level thrust magnitude", "R_c": "(n, 9) commanded attitude, row-major",
+    "status": "(n,) int8: 0 optimal, 1 relaxed, 2 fallback",
+    "e_x": "(n+1,) ‖x − x_d‖ [m]", "e_R": "(n,) ‖e_R‖ = ‖½(R_cᵀR − RᵀR_c)^∨‖",
+    "att_angle": "(n,) geodesic angle between R and R_c [rad]",
+    "h": "(n, N) ĥ_j of each field obstacle j while it is sensed, NaN otherwise",
+    "clearance": "(n,) minimum clearance over the tick's plant steps and all obstacles [m]",
+    "x_plant": "(n·substeps+1, 3) vehicle position at every plant step",
+    "obs_centers": "(N, 3) obstacle centre at launch", "obs_radii": "(N,)",
+    "obs_velocities": "(N, 3)", "obs_t_launch": "(N,) (−inf: always present)",
+    "obs_skipped": "(N,) bool launch cancelled",
+}
+
+
+def _fast_state(X):
+    """State over a private copy of X without re-validation (X comes from the integrator and
+    is checked for finiteness every tick)."""
+    Y = X.copy()
+    s = object.__new__(State)
+    d = s.__dict__
+    d["x"] = Y[0:3]
+    d["v"] = Y[3:6]
+    d["R"] = Y[6:15].reshape(3, 3)
+    d["Omega"] = Y[15:18]
+    return s
+
+
+def _fast_reference(x, v, a, j, s, yaw):
+    r = object.__new__(Reference)
+    d = r.__dict__
+    d["x"], d["v"], d["a"], d["jerk"], d["snap"] = x, v, a, j, s
+    d["yaw"], d["yaw_rate"], d["yaw_acc"] = yaw, 0.0, 0.0
+    return r
+
+
+def vehicle_of(params):
+    """(m, J (3, 3), g) of a controller's Params."""
+    veh = params.vehicle
+    J = np.asarray(veh.J, dtype=float)
+    if J.shape == (3,):
+        J = np.diag(J)
+    return float(veh.m), J, float(getattr(veh, "g", 9.81))
+
+
+def _info_h(info, n_rows):
+    """(n_rows,) ĥ of the rows passed to the controller, NaN where not sensed; from cmd.info."""
+    h = np.full(n_rows, np.nan)
+    vals = info.get("h")
+    if vals is None:
+        return h
+    vals = np.asarray(vals, dtype=float).reshape(-1)
+    idx = info.get("sensed")
+    if idx is None:
+        if len(vals) == n_rows:
+            return vals
+        return h
+    idx = np.asarray(idx)
+    if idx.dtype == bool:
+        idx = np.flatnonzero(idx)
+    h[idx] = vals[: len(idx)]
+    return h
+
+
+def _vee_err(Rc, R):
+    E = Rc.T @ R - R.T @ Rc
+    return 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])
+
+
+@dataclass
+class SimResult:
+    scenario: object
+    seed: int
+    log: dict
+    summary: dict
+    field: object
+
+    def save(self, out_dir):
+        """Write ``log.npz``, ``summary.json`` and ``scenario.json`` into out_dir; returns paths."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        log = dict(self.log)
+        for k in ("h", "e_R", "att_angle", "F_c", "R_c", "clearance"):  # diagnostics: float32
+            if k in log:
+                log[k] = log[k].astype(np.float32)
+        np.savez_compressed(out / "log.npz", **log)
+        (out / "summary.json").write_text(json.dumps(self.summary, indent=2) + "\n")
+        sc = self.scenario.to_dict()
+        sc["seed"] = self.seed
+        (out / "scenario.json").write_text(json.dumps(sc, indent=2, default=float) + "\n")
+        return {"log": out / "log.npz", "summary": out / "summary.json", "scenario": out / "scenario.json"}
+
+
+def make_controller(scenario):
+    """The controller of a scenario: ``SequentialController(scenario.params())``."""
+    from .controller import SequentialController
+
+    return SequentialController(scenario.params())
+
+
+def run(scenario, *, seed=None, duration=None, controller=None, progress=False, obstacles=None):
+    """Simulate ``scenario`` (a :class:`quadgen.scenario.Scenario`, a built-in name or a path).
+
+    seed / duration override the scenario's; ``controller`` (an object with ``step(t, State,
+    Reference, rows)`` and a ``params`` attribute) defaults to ``SequentialController`` with the
+    scenario's parameters; ``obstacles`` (an ObstacleField) overrides the scenario's field;
+    ``progress`` shows a tqdm bar. Returns a :class:`SimResult`.
+    """
+    from . import scenario as _scn
+
+    if not isinstance(scenario, _scn.Scenario):
+        scenario = _scn.load(scenario)
+    if duration is not None:
+        scenario = scenario.replace(duration=float(duration))
+    seed = scenario.seed if seed is None else int(seed)
+    ctl = make_controller(scenario) if controller is None else controller
+    if hasattr(ctl, "reset"):
+        ctl.reset()
+    field = scenario.make_field(seed) if obstacles is None else obstacles
+    field.reset()
+    m, J, g = vehicle_of(ctl.params)
+
+    n, dt, sub = scenario.n_ticks, scenario.dt, scenario.plant_substeps
+    plant = Plant(m=m, J=J, g=g, dt=dt, substeps=sub)
+    traj = scenario.trajectory
+    ts = np.arange(n + 1) * dt
+    xd, vd, ad, jd, sd = (np.ascontiguousarray(a) for a in traj.sample(ts))
+    yaw = float(traj.yaw)
+    N = len(field)
+    aimed = bool(field.aim.any())
+    static = not aimed and not np.any(np.isfinite(field.t_launch)) and not np.any(field.velocities)
+
+    X = np.array(scenario.initial_state(), dtype=float)
+    Xs = np.empty((n + 1, 18))
+    Xs[0] = X
+    x_plant = np.empty((n * sub + 1, 3))
+    x_plant[0] = X[0:3]
+    F_log = np.empty(n)
+    M_log = np.empty((n, 3))
+    Fc_log = np.full(n, np.nan)
+    Rc_log = np.full((n, 9), np.nan)
+    st_log = np.zeros(n, np.int8)
+    h_log = np.full((n, N), np.nan)
+
+    rows_static = field.rows(0.0) if static else None
+    idx_static = np.flatnonzero(field.active(0.0)) if static else None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, unit="tick", desc=f"{scenario.name} seed {seed}", leave=False,
+                   mininterval=0.25, smoothing=0.1)
+    status_code = STATUS_CODE
+    step = ctl.step
+    advance = plant.advance
+    isfinite = np.isfinite
+
+    t0 = time.perf_counter()
+    for k in range(n):
+        t = ts[k]
+        if static:
+            rows, idx = rows_static, idx_static
+        else:
+            if aimed:
+                field.launch(t, X[0:3])
+            act = field.active(t)
+            idx = np.flatnonzero(act)
+            rows = field.rows(t, act)
+        cmd = step(t, _fast_state(X), _fast_reference(xd[k], vd[k], ad[k], jd[k], sd[k], yaw), rows)
+        F = cmd.F
+        M = cmd.M
+        F_log[k] = F
+        M_log[k] = M
+        st_log[k] = status_code.get(cmd.status, 2)
+        info = cmd.info
+        if info:
+            Fc = info.get("F_c")
+            if Fc is not None:
+                Fc_log[k] = Fc
+            Rc = info.get("R_c")
+            if Rc is not None:
+                Rc_log[k] = np.reshape(Rc, 9)
+            if N and len(idx):
+                h_log[k, idx] = _info_h(info, len(idx))
+        advance(X, F, M, x_plant[1 + k * sub: 1 + (k + 1) * sub])
+        Xs[k + 1] = X
+        if not isfinite(X[0]):  # cheap guard; full check below
+            raise FloatingPointError(f"state became non-finite at t={t + dt:.4f}")
+        if bar is not None and (k + 1) % 100 == 0:
+            bar.update(100)
+    loop_time = time.perf_counter() - t0
+    if bar is not None:
+        bar.update(n - bar.n)
+        bar.close()
+    if not np.all(np.isfinite(Xs)):
+        raise FloatingPointError("state became non-finite")
+
+    clearance, obs_min = _clearance(field, ts, x_plant, sub, dt)
+    wall = time.perf_counter() - t0
+
+    e_x = np.linalg.norm(Xs[:, 0:3] - xd, axis=1)
+    R = Xs[:n, 6:15].reshape(n, 3, 3)
+    Rc = Rc_log.reshape(n, 3, 3)
+    RtRc = np.einsum("kji,kjl->kil", Rc, R)  # R_cᵀ R
+    E = RtRc - np.swapaxes(RtRc, 1, 2)
+    e_R = 0.5 * np.linalg.norm(np.stack([E[:, 2, 1], E[:, 0, 2], E[:, 1, 0]], axis=1), axis=1)
+    att = np.arccos(np.clip((np.trace(RtRc, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+
+    log = dict(t=ts, X=Xs, xd=xd, vd=vd, yaw_d=np.array(yaw), F=F_log, M=M_log, F_c=Fc_log,
+               R_c=Rc_log, status=st_log, e_x=e_x, e_R=e_R, att_angle=att, h=h_log,
+               clearance=clearance, x_plant=x_plant, obs_centers=field.centers.copy(),
+               obs_radii=field.radii.copy(), obs_velocities=field.velocities.copy(),
+               obs_t_launch=field.t_launch.copy(), obs_skipped=field.skipped.copy())
+    summary = _summary(scenario, seed, log, obs_min, wall, loop_time)
+    return SimResult(scenario=scenario, seed=seed, log=log, summary=summary, field=field)
+
+
+def _clearance(field, ts, x_plant, sub, dt, chunk=4096):
+    """Per-tick minimum clearance (n,) over plant steps and obstacles, and per-obstacle minimum
+    (N,) over the run; exact minimum within each plant step (linear relative motion)."""
+    n = len(ts) - 1
+    N = len(field)
+    per_tick = np.full(n, np.inf)
+    obs_min = np.full(N, np.inf)
+    if N == 0 or n == 0:
+        return per_tick, obs_min
+    nseg = n * sub
+    h = dt / sub
+    seg_min = np.empty(nseg)
+    for a in range(0, nseg, chunk):
+        b = min(a + chunk, nseg)
+        j = np.arange(a, b)
+        t0 = ts[j // sub] + (j % sub) * h
+        t1 = t0 + h
+        c0 = field.positions_at(t0)
+        c1 = field.positions_at(t1)
+        d = _obs.segment_clearance(x_plant[a:b], x_plant[a + 1:b + 1], c0, c1, field.radii)
+        d = np.where(field.active_at(ts[j // sub]), d, np.inf)
+        seg_min[a:b] = d.min(axis=1)
+        obs_min = np.minimum(obs_min, d.min(axis=0))
+    per_tick[:] = seg_min.reshape(n, sub).min(axis=1)
+    return per_tick, obs_min
+
+
+def _finite_or_none(v):
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def _summary(scenario, seed, log, obs_min, wall, loop_time):
+    t, e_x, st = log["t"], log["e_x"], log["status"]
+    n = len(st)
+    duration = float(t[-1])
+    min_c = float(np.min(log["clearance"])) if n else float("inf")
+    k_min = int(np.argmin(log["clearance"])) if n and np.isfinite(min_c) else None
+    after3 = t >= 3.0
+    sensed = np.isfinite(log["h"]).sum(axis=1) if log["h"].size else np.zeros(n, int)
+    return {
+        "scenario": scenario.name,
+        "seed": int(seed),
+        "duration_s": duration,
+        "steps": int(n),
+        "min_clearance_m": _finite_or_none(min_c),
+        "collided": bool(np.isfinite(min_c) and min_c <= 0.0),
+        "tracking_rms_m": float(np.sqrt(np.mean(e_x ** 2))),
+        "final_error_m": float(e_x[-1]),
+        "attitude_error_max_rad": _finite_or_none(np.nanmax(log["att_angle"])) if n and np.any(np.isfinite(log["att_angle"])) else None,
+        "relaxed_steps": int(np.sum(st == STATUS_CODE["relaxed"])),
+        "fallback_steps": int(np.sum(st == STATUS_CODE["fallback"])),
+        "wall_time_s": float(wall),
+        "realtime_factor": float(duration / wall) if wall > 0 else None,
+        # extras
+        "tracking_rms_after_3s_m": float(np.sqrt(np.mean(e_x[after3] ** 2))) if after3.any() else None,
+        "min_clearance_time_s": float(t[k_min]) if k_min is not None else None,
+        "obstacles": int(len(obs_min)),
+        "obstacles_sensed_max": int(sensed.max()) if n else 0,
+        "obstacle_min_clearance_m": [_finite_or_none(v) for v in obs_min],
+        "control_hz": scenario.control_hz,
+        "plant_substeps": scenario.plant_substeps,
+        "loop_time_s": float(loop_time),
+    }

@@ -1,0 +1,169 @@
+"""Closed loop, log and summary (short runs). A stand-in controller keeps these tests independent
+of the real one; tests marked `real` fly quadgen.SequentialController when it is importable."""
+import json
+import types
+
+import numpy as np
+import pytest
+
+from quadgen import scenario as scn
+from quadgen import sim
+from quadgen.obstacles import ObstacleField
+from quadgen.types import Command, Obstacle
+
+M_, G_ = 0.52, 9.81
+J_ = np.diag([2.32e-3, 2.32e-3, 7.60e-3])
+PARAMS = types.SimpleNamespace(vehicle=types.SimpleNamespace(m=M_, J=J_, g=G_))
+
+
+class StandIn:
+    """Lee-style geometric tracker with the SequentialController call signature; reports every
+    obstacle row within 2 m as sensed with ĥ = ‖r‖² − b."""
+
+    params = PARAMS
+
+    def __init__(self, kx=2.0, kv=1.8, kR=0.3, kW=0.06, relax_when_sensed=True):
+        self.k = (kx, kv, kR, kW)
+        self.relax = relax_when_sensed
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+
+    def step(self, t, state, ref, obstacles):
+        self.calls += 1
+        kx, kv, kR, kW = self.k
+        x, v, R, W = state.x, state.v, state.R, state.Omega
+        f = -kx * (x - ref.x) - kv * (v - ref.v) + M_ * (ref.a + [0, 0, G_])
+        Fc = float(np.linalg.norm(f))
+        b3 = f / Fc
+        b1d = np.array([np.cos(ref.yaw), np.sin(ref.yaw), 0.0])
+        b2 = np.cross(b3, b1d); b2 /= np.linalg.norm(b2)
+        Rc = np.column_stack([np.cross(b2, b3), b2, b3])
+        E = Rc.T @ R - R.T @ Rc
+        eR = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])
+        M = np.clip(-kR * eR - kW * W + np.cross(W, J_ @ W), -0.038, 0.038)
+        F = float(np.clip(f @ R[:, 2], 0.0, 50.0))
+        rows = np.asarray(obstacles).reshape(-1, 12)
+        r = x - rows[:, 0:3]
+        d2 = (r * r).sum(1)
+        sensed = np.flatnonzero(d2 <= 4.0)
+        status = "relaxed" if (self.relax and len(sensed)) else "optimal"
+        return Command(F=F, M=M, status=status,
+                       info=dict(F_c=Fc, R_c=Rc, sensed=sensed, h=d2[sensed] - rows[sensed, 9]))
+
+
+class Coast:
+    """Holds F = m g, M = 0: with R = I the vehicle coasts at its initial velocity."""
+
+    params = PARAMS
+
+    def step(self, t, state, ref, obstacles):
+        return Command(F=M_ * G_, M=np.zeros(3), status="optimal", info={})
+
+
+def _short(name, duration, **changes):
+    return scn.load(name).replace(duration=duration, **changes)
+
+
+def test_builtin_scenarios_load_and_match_design():
+    s = scn.load("static")
+    assert s.duration == 15.0 and s.control_hz == 1000.0 and s.n_ticks == 15000
+    assert s.obstacles["count"] == 40 and s.obstacles["box"] == [[-2.5, 2.5], [0.0, 10.0], [0.0, 5.0]]
+    assert np.allclose(s.trajectory.sample(2.0)[0], [0, 1.5, 1.5])
+    assert np.allclose(s.initial_state()[6:15], np.eye(3).reshape(9))
+    d = scn.load("dynamic")
+    assert d.duration == 12.0
+    t = 1.3
+    assert np.allclose(d.trajectory.sample(t)[0], [-np.sin(0.5 * t), 5 + np.cos(0.5 * t), 1.5])
+    assert np.isclose(d.trajectory.yaw, np.pi / 6)
+    f = d.make_field(0)
+    assert len(f) == 12 and np.all(f.speed == 1.5)
+
+
+def test_user_scenario_file(tmp_path):
+    p = tmp_path / "mine.toml"
+    p.write_text('duration = 0.2\n[reference]\nkind = "hover"\nposition = [1.0, 2.0, 3.0]\n'
+                 '[obstacles]\nkind = "list"\nspheres = [{center = [1.0, 4.0, 3.0], radius = 0.5}]\n')
+    s = scn.load(p)
+    assert s.name == "mine" and s.n_ticks == 200 and len(s.make_field()) == 1
+    res = sim.run(s, controller=StandIn())
+    assert np.isclose(res.summary["min_clearance_m"], 1.5, atol=1e-3)
+    with pytest.raises(ValueError):
+        scn.from_dict({"duration": 1.0, "reference": {"kind": "spiral"}})
+    with pytest.raises(ValueError):
+        scn.from_dict({"duration": 1.0, "reference": {}, "typo": 1})
+    with pytest.raises(FileNotFoundError):
+        scn.load(tmp_path / "missing.toml")
+
+
+def test_summary_keys_and_log(tmp_path):
+    res = sim.run(_short("static", 0.5), seed=1, controller=StandIn())
+    for k in sim.SUMMARY_KEYS:
+        assert k in res.summary, k
+    s = res.summary
+    assert s["steps"] == 500 and s["duration_s"] == pytest.approx(0.5)
+    assert s["scenario"] == "static" and s["seed"] == 1
+    assert s["realtime_factor"] > 0 and s["wall_time_s"] > 0
+    assert s["relaxed_steps"] + s["fallback_steps"] <= 500
+    paths = res.save(tmp_path / "run")
+    loaded = json.loads(paths["summary"].read_text())
+    assert loaded == json.loads(json.dumps(s))
+    with np.load(paths["log"]) as z:
+        assert z["X"].shape == (501, 18) and z["F"].shape == (500,) and z["h"].shape == (500, 40)
+        assert set(sim.LOG_FIELDS) <= set(z.files)
+
+
+def test_seeded_determinism():
+    a = sim.run(_short("dynamic", 0.6), seed=5, controller=StandIn())
+    b = sim.run(_short("dynamic", 0.6), seed=5, controller=StandIn())
+    c = sim.run(_short("dynamic", 0.6), seed=6, controller=StandIn())
+    for k in ("X", "F", "M", "clearance", "obs_centers", "obs_velocities"):
+        assert np.array_equal(a.log[k], b.log[k]), k
+    assert not np.array_equal(a.log["obs_centers"], c.log["obs_centers"])
+    drop = ("wall_time_s", "realtime_factor", "loop_time_s")
+    assert {k: v for k, v in a.summary.items() if k not in drop} == \
+           {k: v for k, v in b.summary.items() if k not in drop}
+
+
+def test_clearance_measured_between_ticks():
+    # coast at 5 m/s past a 5 cm sphere whose centre sits 3 cm off the path, midway between
+    # two 20 Hz ticks: every tick is ≥ 12 cm clear, the continuous path goes through it.
+    s = scn.from_dict({"duration": 0.5, "rates": {"control_hz": 20.0},
+                       "reference": {"kind": "hover", "position": [0.0, 0.0, 1.0]},
+                       "start": {"velocity": [0.0, 5.0, 0.0]}})
+    field = ObstacleField.from_obstacles([Obstacle(center=[0.03, 0.625, 1.0], radius=0.05)])
+    res = sim.run(s, controller=Coast(), obstacles=field)
+    X = res.log["X"]
+    tick_clear = np.linalg.norm(X[:, 0:3] - [0.03, 0.625, 1.0], axis=1) - 0.05
+    assert tick_clear.min() > 0.07
+    assert res.summary["collided"] and res.summary["min_clearance_m"] == pytest.approx(-0.02, abs=1e-6)
+    # plant sub-steps see it too, and agree on the minimum
+    res4 = sim.run(s.replace(rates={"control_hz": 20.0, "plant_substeps": 4}), controller=Coast(),
+                   obstacles=field)
+    assert res4.log["x_plant"].shape == (41, 3)
+    assert res4.summary["min_clearance_m"] == pytest.approx(-0.02, abs=1e-6)
+
+
+def test_dynamic_obstacles_launch_and_move():
+    res = sim.run(_short("dynamic", 2.2), seed=0, controller=StandIn())
+    f = res.field
+    assert np.all(np.linalg.norm(f.velocities[:4], axis=1) == pytest.approx(1.5))
+    assert np.all(f.velocities[4:] == 0.0) and f.aim[4:].all()
+    # ĥ is logged only for launched obstacles
+    h = res.log["h"]
+    assert np.all(np.isnan(h[:, 4:]))
+    t = res.log["t"][:-1]
+    assert np.all(np.isnan(h[t < 2.0][:, 2:4]))
+
+
+def test_no_obstacle_tracking_with_standin():
+    res = sim.run(_short("static", 3.0, obstacles={"kind": "none"}), controller=StandIn())
+    assert res.summary["min_clearance_m"] is None and not res.summary["collided"]
+    assert res.summary["final_error_m"] < 0.05
+    assert res.summary["relaxed_steps"] == 0
+
+
+def test_progress_bar_runs(capsys):
+    res = sim.run(_short("static", 0.3), controller=StandIn(), progress=True)
+    assert res.summary["steps"] == 300
