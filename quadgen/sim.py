@@ -53,6 +53,7 @@ LOG_FIELDS = {
     "obs_centers": "(N, 3) obstacle centre at launch", "obs_radii": "(N,)",
     "obs_velocities": "(N, 3)", "obs_t_launch": "(N,) (−inf: always present)",
     "obs_skipped": "(N,) bool launch cancelled",
+    "sensing_range": "() sensing range of the controller [m]",
 }
 
 
@@ -86,6 +87,11 @@ def vehicle_of(params):
     return float(veh.m), J, float(getattr(veh, "g", 9.81))
 
 
+def _sensing_range(params):
+    sens = getattr(params, "sensing", None)
+    return float(getattr(sens, "range", 2.0)) if sens is not None else 2.0
+
+
 def _info_h(info, n_rows):
     """(n_rows,) ĥ of the rows passed to the controller, NaN where not sensed; from cmd.info."""
     h = np.full(n_rows, np.nan)
@@ -117,6 +123,7 @@ class SimResult:
     log: dict
     summary: dict
     field: object
+    params: object = None
 
     def save(self, out_dir):
         """Write ``log.npz``, ``summary.json`` and ``scenario.json`` into out_dir; returns paths."""
@@ -192,7 +199,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
         from tqdm import tqdm
 
         bar = tqdm(total=n, unit="tick", desc=f"{scenario.name} seed {seed}", leave=False,
-                   mininterval=0.25, smoothing=0.1)
+                   mininterval=0.25, smoothing=0.1, delay=1.0)  # only runs longer than 1 s show it
     status_code = STATUS_CODE
     step = ctl.step
     advance = plant.advance
@@ -253,9 +260,11 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
                R_c=Rc_log, status=st_log, e_x=e_x, e_R=e_R, att_angle=att, h=h_log,
                clearance=clearance, x_plant=x_plant, obs_centers=field.centers.copy(),
                obs_radii=field.radii.copy(), obs_velocities=field.velocities.copy(),
-               obs_t_launch=field.t_launch.copy(), obs_skipped=field.skipped.copy())
+               obs_t_launch=field.t_launch.copy(), obs_skipped=field.skipped.copy(),
+               sensing_range=np.array(_sensing_range(ctl.params)))
     summary = _summary(scenario, seed, log, obs_min, wall, loop_time)
-    return SimResult(scenario=scenario, seed=seed, log=log, summary=summary, field=field)
+    return SimResult(scenario=scenario, seed=seed, log=log, summary=summary, field=field,
+                     params=ctl.params)
 
 
 def _clearance(field, ts, x_plant, sub, dt, chunk=4096):

@@ -13,7 +13,8 @@ from quadgen.types import Command, Obstacle
 
 M_, G_ = 0.52, 9.81
 J_ = np.diag([2.32e-3, 2.32e-3, 7.60e-3])
-PARAMS = types.SimpleNamespace(vehicle=types.SimpleNamespace(m=M_, J=J_, g=G_))
+PARAMS = types.SimpleNamespace(vehicle=types.SimpleNamespace(m=M_, J=J_, g=G_, F_max=50.0, M_max=np.full(3, 0.038)),
+                               sensing=types.SimpleNamespace(range=2.0))
 
 
 class StandIn:
