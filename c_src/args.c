@@ -215,14 +215,29 @@ int qg_scalar(const char *fname, const char *argname, PyObject *obj, int positiv
     double v;
     if (PyFloat_CheckExact(obj)) {
         v = PyFloat_AS_DOUBLE(obj);
-    } else if (PyBool_Check(obj) || !(PyFloat_Check(obj) || PyLong_Check(obj) || PyIndex_Check(obj) ||
-                                      PyArray_IsScalar(obj, Floating))) {
-        PyErr_Format(PyExc_TypeError, "%s(): argument '%s' must be a real number, got %.80s", fname,
-                     argname, Py_TYPE(obj)->tp_name);
-        return -1;
     } else {
+        /* real numbers: Python int/float (not bool), numpy integer/floating scalars, 0-d numpy
+           integer/floating arrays, other objects with __index__; never a sized array */
+        int zero_d = PyArray_Check(obj) && PyArray_NDIM((PyArrayObject *)obj) == 0 &&
+                     (PyArray_ISFLOAT((PyArrayObject *)obj) || PyArray_ISINTEGER((PyArrayObject *)obj));
+        int ok = !PyBool_Check(obj) && !PyArray_IsScalar(obj, Bool) &&
+                 (PyFloat_Check(obj) || PyLong_Check(obj) || PyArray_IsScalar(obj, Integer) ||
+                  PyArray_IsScalar(obj, Floating) || zero_d || (PyIndex_Check(obj) && !PyArray_Check(obj)));
+        if (!ok) {
+            PyErr_Format(PyExc_TypeError, "%s(): argument '%s' must be a real number, got %.80s", fname,
+                         argname, Py_TYPE(obj)->tp_name);
+            return -1;
+        }
         v = PyFloat_AsDouble(obj);
-        if (v == -1.0 && PyErr_Occurred()) return -1;
+        if (v == -1.0 && PyErr_Occurred()) {
+            /* e.g. an int beyond the float64 range: re-raise naming the argument */
+            int overflow = PyErr_ExceptionMatches(PyExc_OverflowError);
+            PyErr_Clear();
+            PyErr_Format(overflow ? PyExc_ValueError : PyExc_TypeError,
+                         "%s(): argument '%s' cannot be converted to a float64 (%s)", fname, argname,
+                         overflow ? "out of range" : Py_TYPE(obj)->tp_name);
+            return -1;
+        }
     }
     if (!isfinite(v)) {
         PyErr_Format(PyExc_ValueError, "%s(): argument '%s' must be finite, got %R", fname, argname, obj);
