@@ -73,9 +73,22 @@ static int check_array_type(const char *fname, const char *argname, PyObject *ob
         Py_XDECREF(descr);
         return -1;
     }
+    if (!PyArray_ISNOTSWAPPED((PyArrayObject *)obj)) {
+        /* a '>f8' array on a little-endian machine is NPY_DOUBLE too: its bytes would be misread */
+        PyErr_Format(PyExc_TypeError,
+                     "%s(): argument '%s' must have dtype float64 in native byte order (use "
+                     "numpy.ascontiguousarray(a, dtype=float))",
+                     fname, argname);
+        return -1;
+    }
     if (!PyArray_IS_C_CONTIGUOUS((PyArrayObject *)obj)) {
         PyErr_Format(PyExc_ValueError,
                      "%s(): argument '%s' must be C-contiguous (use numpy.ascontiguousarray)",
+                     fname, argname);
+        return -1;
+    }
+    if (!PyArray_ISALIGNED((PyArrayObject *)obj)) {
+        PyErr_Format(PyExc_ValueError, "%s(): argument '%s' must be an aligned array (use a copy)",
                      fname, argname);
         return -1;
     }

@@ -1,8 +1,8 @@
 /*
  * Argument parsing and validation for quadgen._kernels (hand-written, not generated).
  *
- * Every array argument must be a C-contiguous numpy.ndarray of float64 with an exact shape and
- * finite entries; scalars are Python numbers. Failures raise TypeError (wrong type or dtype) or
+ * Every array argument must be a C-contiguous, aligned numpy.ndarray of native-byte-order float64
+ * with an exact shape and finite entries; scalars are real Python or numpy numbers. Failures raise TypeError (wrong type or dtype) or
  * ValueError (shape, layout, non-finite value, physical domain) naming the argument.
  */
 #ifndef QUADGEN_ARGS_H
