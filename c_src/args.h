@@ -2,8 +2,9 @@
  * Argument parsing and validation for quadgen._kernels (hand-written, not generated).
  *
  * Every array argument must be a C-contiguous, aligned numpy.ndarray of native-byte-order float64
- * with an exact shape and finite entries; scalars are real Python or numpy numbers. Failures raise TypeError (wrong type or dtype) or
- * ValueError (shape, layout, non-finite value, physical domain) naming the argument.
+ * with an exact shape and finite entries; scalars are real Python or numpy numbers. Failures raise
+ * TypeError (wrong type or dtype) or ValueError (shape, layout, non-finite value, physical domain)
+ * naming the argument.
  */
 #ifndef QUADGEN_ARGS_H
 #define QUADGEN_ARGS_H
