@@ -92,6 +92,9 @@ def _setup_3d(ax, lo, hi, title):
 
 
 def _sensed(log):
+    s = _get(log, "sensed")
+    if s is not None:
+        return s.astype(bool)
     h = _get(log, "h")
     if h is None or h.size == 0:
         return np.zeros((len(log["F"]), len(log["obs_radii"])), bool)

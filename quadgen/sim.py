@@ -6,8 +6,9 @@
 Every control tick k (t_k = k·dt):
 
 1. aimed (shooting) obstacles due at t_k are launched toward the vehicle's position x(t_k);
-2. the controller gets the state, the reference and the (K, 12) kernel rows of every obstacle
-   that exists at t_k (sensing — which of them the vehicle sees — is the controller's job);
+2. the range-limited sensor (``params.sensing``: range, centre or surface distance; paper A.3)
+   picks the obstacles the vehicle sees; the controller gets the state, the reference and their
+   (K, 12) kernel rows;
 3. (F, M) are held for one period while the plant takes ``plant_substeps`` RK4 steps.
 
 Afterwards the clearance ``‖x − x_o‖ − radius`` is measured on every plant step as the exact
@@ -20,6 +21,7 @@ Outputs (:meth:`SimResult.save`): ``log.npz`` (one row per tick; see :data:`LOG_
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +49,8 @@ LOG_FIELDS = {
     "status": "(n,) int8: 0 optimal, 1 relaxed, 2 fallback",
     "e_x": "(n+1,) ‖x − x_d‖ [m]", "e_R": "(n,) ‖e_R‖ = ‖½(R_cᵀR − RᵀR_c)^∨‖",
     "att_angle": "(n,) geodesic angle between R and R_c [rad]",
-    "h": "(n, N) ĥ_j of each field obstacle j while it is sensed, NaN otherwise",
+    "h": "(n, N) ĥ_j of each field obstacle j while it is sensed (and kept by the controller), NaN otherwise",
+    "sensed": "(n, N) bool: obstacle j within the sensing range at tick k",
     "clearance": "(n,) minimum clearance over the tick's plant steps and all obstacles [m]",
     "x_plant": "(n·substeps+1, 3) vehicle position at every plant step",
     "obs_centers": "(N, 3) obstacle centre at launch", "obs_radii": "(N,)",
@@ -87,28 +90,75 @@ def vehicle_of(params):
     return float(veh.m), J, float(getattr(veh, "g", 9.81))
 
 
-def _sensing_range(params):
+def _sensing(params):
+    """(range, mode) of the controller's range-limited sensor (paper A.3; default 2 m, centre)."""
     sens = getattr(params, "sensing", None)
-    return float(getattr(sens, "range", 2.0)) if sens is not None else 2.0
+    if sens is None:
+        return 2.0, "center"
+    return float(getattr(sens, "range", 2.0)), str(getattr(sens, "mode", "center"))
 
 
 def _info_h(info, n_rows):
-    """(n_rows,) ĥ of the rows passed to the controller, NaN where not sensed; from cmd.info."""
+    """(n_rows,) ĥ of the rows passed to the controller, NaN where not kept; from cmd.info
+    (``h`` of the kept rows and ``kept``, their indices into the rows passed)."""
     h = np.full(n_rows, np.nan)
     vals = info.get("h")
     if vals is None:
         return h
     vals = np.asarray(vals, dtype=float).reshape(-1)
-    idx = info.get("sensed")
-    if idx is None:
+    kept = info.get("kept")
+    if kept is None:
         if len(vals) == n_rows:
-            return vals
+            h[:] = vals
         return h
-    idx = np.asarray(idx)
-    if idx.dtype == bool:
-        idx = np.flatnonzero(idx)
-    h[idx] = vals[: len(idx)]
+    kept = np.asarray(kept, dtype=int).reshape(-1)
+    h[kept] = vals[: len(kept)]
     return h
+
+
+class _ActiveRows:
+    """Kernel rows of the obstacles that exist at t, kept in preallocated buffers: the active
+    set is rebuilt only when it can change (a launch time is reached); between changes only
+    the centres of moving obstacles are updated (c = c_launch + v (t − t_launch))."""
+
+    def __init__(self, field):
+        self.field = field
+        self.aimed = bool(field.aim.any())
+        tl = field.t_launch
+        self._times = np.unique(tl[np.isfinite(tl)])  # instants where the active set may change
+        self._next = 0
+        self._rebuild(-np.inf)
+
+    def _rebuild(self, t):
+        f = self.field
+        self.idx = np.flatnonzero(f.active(t)) if np.isfinite(t) else np.flatnonzero(
+            ~np.isfinite(f.t_launch) & ~f.skipped)
+        i = self.idx
+        self.rows = np.ascontiguousarray(f.rows(t if np.isfinite(t) else 0.0, np.isin(np.arange(len(f)), i)))
+        self.pos = self.rows[:, 0:3]
+        self.radii = f.radii[i].copy()
+        self.c0 = f.centers[i].copy()
+        self.v = f.velocities[i].copy()
+        tl = f.t_launch[i]
+        self.tl = np.where(np.isfinite(tl), tl, 0.0)  # always-present ones move from t = 0
+        self.moving = bool(np.any(self.v))
+        self._dt = np.empty(len(i))
+        self._buf = np.empty((len(i), 3))
+
+    def at(self, t, x):
+        """(idx (K,), rows (K, 12)) at time t; launches due obstacles toward x first."""
+        times = self._times
+        if self._next < len(times) and t >= times[self._next]:
+            while self._next < len(times) and t >= times[self._next]:
+                self._next += 1
+            if self.aimed:
+                self.field.launch(t, x)
+            self._rebuild(t)
+        if self.moving:
+            np.subtract(t, self.tl, out=self._dt)
+            np.multiply(self.v, self._dt[:, None], out=self._buf)
+            np.add(self.c0, self._buf, out=self.pos)
+        return self.idx, self.rows
 
 
 def _vee_err(Rc, R):
@@ -177,8 +227,6 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     xd, vd, ad, jd, sd = (np.ascontiguousarray(a) for a in traj.sample(ts))
     yaw = float(traj.yaw)
     N = len(field)
-    aimed = bool(field.aim.any())
-    static = not aimed and not np.any(np.isfinite(field.t_launch)) and not np.any(field.velocities)
 
     X = np.array(scenario.initial_state(), dtype=float)
     Xs = np.empty((n + 1, 18))
@@ -191,9 +239,17 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     Rc_log = np.full((n, 9), np.nan)
     st_log = np.zeros(n, np.int8)
     h_log = np.full((n, N), np.nan)
+    sensed_log = np.zeros((n, N), bool)
+    rs, mode = _sensing(ctl.params)
+    rs2 = rs * rs
+    surface = mode == "surface"
+    radii = field.radii
 
-    rows_static = field.rows(0.0) if static else None
-    idx_static = np.flatnonzero(field.active(0.0)) if static else None
+    view = _ActiveRows(field)
+    no_rows = np.zeros((0, 12))
+    no_idx = np.zeros(0, dtype=int)
+    dbuf = np.empty((N, 3))
+    Rc_log3 = Rc_log.reshape(n, 3, 3)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -203,20 +259,30 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     status_code = STATUS_CODE
     step = ctl.step
     advance = plant.advance
-    isfinite = np.isfinite
+    view_at = view.at
+    einsum, subtract, sqrt = np.einsum, np.subtract, np.sqrt
+    isfinite = math.isfinite
 
     t0 = time.perf_counter()
     for k in range(n):
-        t = ts[k]
-        if static:
-            rows, idx = rows_static, idx_static
+        t = float(ts[k])
+        idx, rows = view_at(t, X[0:3])
+        # the range-limited sensor (quadgen.sensing semantics): what the controller is told
+        K = len(idx)
+        if K:
+            d = dbuf[:K]
+            subtract(view.pos, X[0:3], out=d)
+            d2 = einsum("ij,ij->i", d, d)
+            seen = ((sqrt(d2) - view.radii <= rs) if surface else (d2 <= rs2)).nonzero()[0]
+            if len(seen):
+                sidx = idx[seen]
+                srows = rows.take(seen, 0)
+                sensed_log[k, sidx] = True
+            else:
+                sidx, srows = no_idx, no_rows
         else:
-            if aimed:
-                field.launch(t, X[0:3])
-            act = field.active(t)
-            idx = np.flatnonzero(act)
-            rows = field.rows(t, act)
-        cmd = step(t, _fast_state(X), _fast_reference(xd[k], vd[k], ad[k], jd[k], sd[k], yaw), rows)
+            sidx, srows = no_idx, no_rows
+        cmd = step(t, _fast_state(X), _fast_reference(xd[k], vd[k], ad[k], jd[k], sd[k], yaw), srows)
         F = cmd.F
         M = cmd.M
         F_log[k] = F
@@ -229,9 +295,16 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
                 Fc_log[k] = Fc
             Rc = info.get("R_c")
             if Rc is not None:
-                Rc_log[k] = np.reshape(Rc, 9)
-            if N and len(idx):
-                h_log[k, idx] = _info_h(info, len(idx))
+                Rc_log3[k] = Rc
+            if len(sidx):
+                hv = info.get("h")
+                if hv is not None:
+                    kept = info.get("kept")
+                    if kept is None:
+                        if len(hv) == len(sidx):
+                            h_log[k, sidx] = hv
+                    elif len(kept):
+                        h_log[k, sidx[kept]] = hv[: len(kept)]
         advance(X, F, M, x_plant[1 + k * sub: 1 + (k + 1) * sub])
         Xs[k + 1] = X
         if not isfinite(X[0]):  # cheap guard; full check below
@@ -261,7 +334,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
                clearance=clearance, x_plant=x_plant, obs_centers=field.centers.copy(),
                obs_radii=field.radii.copy(), obs_velocities=field.velocities.copy(),
                obs_t_launch=field.t_launch.copy(), obs_skipped=field.skipped.copy(),
-               sensing_range=np.array(_sensing_range(ctl.params)))
+               sensing_range=np.array(rs), sensed=sensed_log)
     summary = _summary(scenario, seed, log, obs_min, wall, loop_time)
     return SimResult(scenario=scenario, seed=seed, log=log, summary=summary, field=field,
                      params=ctl.params)
@@ -306,7 +379,7 @@ def _summary(scenario, seed, log, obs_min, wall, loop_time):
     min_c = float(np.min(log["clearance"])) if n else float("inf")
     k_min = int(np.argmin(log["clearance"])) if n and np.isfinite(min_c) else None
     after3 = t >= 3.0
-    sensed = np.isfinite(log["h"]).sum(axis=1) if log["h"].size else np.zeros(n, int)
+    sensed = log["sensed"].sum(axis=1) if log["sensed"].size else np.zeros(n, int)
     return {
         "scenario": scenario.name,
         "seed": int(seed),

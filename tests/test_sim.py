@@ -18,8 +18,8 @@ PARAMS = types.SimpleNamespace(vehicle=types.SimpleNamespace(m=M_, J=J_, g=G_, F
 
 
 class StandIn:
-    """Lee-style geometric tracker with the SequentialController call signature; reports every
-    obstacle row within 2 m as sensed with ĥ = ‖r‖² − b."""
+    """Lee-style geometric tracker with the SequentialController call signature; like it, it
+    does not filter by range and reports ĥ (here ‖r‖² − b) of every row it is given."""
 
     params = PARAMS
 
@@ -48,10 +48,10 @@ class StandIn:
         rows = np.asarray(obstacles).reshape(-1, 12)
         r = x - rows[:, 0:3]
         d2 = (r * r).sum(1)
-        sensed = np.flatnonzero(d2 <= 4.0)
-        status = "relaxed" if (self.relax and len(sensed)) else "optimal"
+        assert np.all(d2 <= 4.0 + 1e-9), "the simulator passes only sensed obstacles"
+        status = "relaxed" if (self.relax and len(rows)) else "optimal"
         return Command(F=F, M=M, status=status,
-                       info=dict(F_c=Fc, R_c=Rc, sensed=sensed, h=d2[sensed] - rows[sensed, 9]))
+                       info=dict(F_c=Fc, R_c=Rc, kept=np.arange(len(rows)), h=d2 - rows[:, 9]))
 
 
 class Coast:
@@ -151,11 +151,15 @@ def test_dynamic_obstacles_launch_and_move():
     f = res.field
     assert np.all(np.linalg.norm(f.velocities[:4], axis=1) == pytest.approx(1.5))
     assert np.all(f.velocities[4:] == 0.0) and f.aim[4:].all()
-    # ĥ is logged only for launched obstacles
-    h = res.log["h"]
-    assert np.all(np.isnan(h[:, 4:]))
+    # ĥ is logged only for launched obstacles, and only while sensed (centre within 2 m)
+    h, sensed = res.log["h"], res.log["sensed"]
+    assert np.all(np.isnan(h[:, 4:])) and not sensed[:, 4:].any()
     t = res.log["t"][:-1]
     assert np.all(np.isnan(h[t < 2.0][:, 2:4]))
+    assert np.array_equal(np.isfinite(h), sensed)
+    P = f.positions_at(t)
+    d = np.linalg.norm(P - res.log["X"][:-1, None, 0:3], axis=2)
+    assert np.array_equal(sensed, (d <= 2.0) & f.active_at(t))
 
 
 def test_no_obstacle_tracking_with_standin():
