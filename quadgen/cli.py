@@ -10,6 +10,7 @@ import sys
 # name -> (module, one-line help)
 SUBCOMMANDS = {
     "verify": ("quadgen.verify", "check every compiled kernel against finite differences and the closed form"),
+    "campaign": ("quadgen.campaign_cli", "many seeds of a scenario in parallel (local processes or Dask): results table, report, histogram"),
     "simulate": ("quadgen.simulate_cli", "fly the paper's static or dynamic experiment (or a scenario file): log, summary, figures, animation"),
 }
 
