@@ -232,11 +232,15 @@ def segment_clearance(x0, x1, c0, c1, radii):
     """
     x0 = np.asarray(x0, dtype=float)
     x1 = np.asarray(x1, dtype=float)
-    d0 = x0[..., None, :] - c0
-    dd = (x1[..., None, :] - c1) - d0
-    a = np.einsum("...i,...i->...", dd, dd)
-    b = np.einsum("...i,...i->...", d0, dd)
+    c0 = np.asarray(c0, dtype=float)
+    c1 = np.asarray(c1, dtype=float)
+    # component by component: ~3x faster than einsum over a trailing axis of length 3
+    d0 = [x0[..., None, i] - c0[..., i] for i in range(3)]
+    dd = [(x1[..., None, i] - c1[..., i]) - d0[i] for i in range(3)]
+    a = dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]
+    b = d0[0] * dd[0] + d0[1] * dd[1] + d0[2] * dd[2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.where(a > 0.0, np.clip(-b / a, 0.0, 1.0), 0.0)
-    dmin = d0 + tau[..., None] * dd
-    return np.sqrt(np.einsum("...i,...i->...", dmin, dmin)) - radii
+        tau = np.clip(-b / a, 0.0, 1.0)
+    tau = np.where(a > 0.0, tau, 0.0)
+    e = [d0[i] + tau * dd[i] for i in range(3)]
+    return np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) - radii

@@ -98,24 +98,6 @@ def _sensing(params):
     return float(getattr(sens, "range", 2.0)), str(getattr(sens, "mode", "center"))
 
 
-def _info_h(info, n_rows):
-    """(n_rows,) ĥ of the rows passed to the controller, NaN where not kept; from cmd.info
-    (``h`` of the kept rows and ``kept``, their indices into the rows passed)."""
-    h = np.full(n_rows, np.nan)
-    vals = info.get("h")
-    if vals is None:
-        return h
-    vals = np.asarray(vals, dtype=float).reshape(-1)
-    kept = info.get("kept")
-    if kept is None:
-        if len(vals) == n_rows:
-            h[:] = vals
-        return h
-    kept = np.asarray(kept, dtype=int).reshape(-1)
-    h[kept] = vals[: len(kept)]
-    return h
-
-
 class _ActiveRows:
     """Kernel rows of the obstacles that exist at t, kept in preallocated buffers: the active
     set is rebuilt only when it can change (a launch time is reached); between changes only
@@ -205,6 +187,10 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     Reference, rows)`` and a ``params`` attribute) defaults to ``SequentialController`` with the
     scenario's parameters; ``obstacles`` (an ObstacleField) overrides the scenario's field;
     ``progress`` shows a tqdm bar. Returns a :class:`SimResult`.
+
+    The log keeps references to ``cmd.M``, ``cmd.info['R_c']`` and ``cmd.info['h']`` until the
+    end of the run (scattered into arrays afterwards): a controller must return fresh arrays,
+    not buffers it overwrites on the next tick.
     """
     from . import scenario as _scn
 
@@ -250,6 +236,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     no_idx = np.zeros(0, dtype=int)
     dbuf = np.empty((N, 3))
     Rc_log3 = Rc_log.reshape(n, 3, 3)
+    M_list, Rc_list, sensed_ticks, h_ticks = [], [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -277,7 +264,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
             if len(seen):
                 sidx = idx[seen]
                 srows = rows.take(seen, 0)
-                sensed_log[k, sidx] = True
+                sensed_ticks.append((k, sidx))
             else:
                 sidx, srows = no_idx, no_rows
         else:
@@ -286,7 +273,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
         F = cmd.F
         M = cmd.M
         F_log[k] = F
-        M_log[k] = M
+        M_list.append(M)
         st_log[k] = status_code.get(cmd.status, 2)
         info = cmd.info
         if info:
@@ -295,16 +282,11 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
                 Fc_log[k] = Fc
             Rc = info.get("R_c")
             if Rc is not None:
-                Rc_log3[k] = Rc
+                Rc_list.append((k, Rc))
             if len(sidx):
                 hv = info.get("h")
                 if hv is not None:
-                    kept = info.get("kept")
-                    if kept is None:
-                        if len(hv) == len(sidx):
-                            h_log[k, sidx] = hv
-                    elif len(kept):
-                        h_log[k, sidx[kept]] = hv[: len(kept)]
+                    h_ticks.append((k, sidx, info.get("kept"), hv))
         advance(X, F, M, x_plant[1 + k * sub: 1 + (k + 1) * sub])
         Xs[k + 1] = X
         if not isfinite(X[0]):  # cheap guard; full check below
@@ -312,6 +294,19 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
         if bar is not None and (k + 1) % 100 == 0:
             bar.update(100)
     loop_time = time.perf_counter() - t0
+    # scatter the per-tick lists into the log arrays (cheaper than indexing inside the loop)
+    M_log[:] = np.reshape(M_list, (n, 3)) if n else M_log
+    for k, Rc in Rc_list:
+        Rc_log3[k] = Rc
+    for k, sidx in sensed_ticks:
+        sensed_log[k, sidx] = True
+    for k, sidx, kept, hv in h_ticks:
+        hv = np.asarray(hv, dtype=float).reshape(-1)
+        if kept is None:
+            if len(hv) == len(sidx):
+                h_log[k, sidx] = hv
+        elif len(kept):
+            h_log[k, sidx[np.asarray(kept, dtype=int)]] = hv[: len(kept)]
     if bar is not None:
         bar.update(n - bar.n)
         bar.close()
@@ -352,15 +347,20 @@ def _clearance(field, ts, x_plant, sub, dt, chunk=4096):
     nseg = n * sub
     h = dt / sub
     seg_min = np.empty(nseg)
+    moving = bool(np.any(field.velocities))
+    always = not np.any(np.isfinite(field.t_launch)) and not np.any(field.skipped)
     for a in range(0, nseg, chunk):
         b = min(a + chunk, nseg)
         j = np.arange(a, b)
-        t0 = ts[j // sub] + (j % sub) * h
-        t1 = t0 + h
-        c0 = field.positions_at(t0)
-        c1 = field.positions_at(t1)
+        if moving:
+            t0 = ts[j // sub] + (j % sub) * h
+            c0 = field.positions_at(t0)
+            c1 = field.positions_at(t0 + h)
+        else:
+            c0 = c1 = field.centers
         d = _obs.segment_clearance(x_plant[a:b], x_plant[a + 1:b + 1], c0, c1, field.radii)
-        d = np.where(field.active_at(ts[j // sub]), d, np.inf)
+        if not always:
+            d = np.where(field.active_at(ts[j // sub]), d, np.inf)
         seg_min[a:b] = d.min(axis=1)
         obs_min = np.minimum(obs_min, d.min(axis=0))
     per_tick[:] = seg_min.reshape(n, sub).min(axis=1)
