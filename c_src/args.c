@@ -270,8 +270,8 @@ int qg_check_finite_output(const char *fname, const double *out, npy_intp n)
     for (i = 0; i < n; i++) {
         if (!isfinite(out[i])) {
             PyErr_Format(PyExc_ValueError,
-                         "%s(): result is not finite (a singular configuration, e.g. thrust vector "
-                         "parallel to the yaw direction or zero net force)",
+                         "%s(): result is not finite (inputs too large for float64, or a singular "
+                         "configuration such as zero net thrust or thrust parallel to the yaw direction)",
                          fname);
             return -1;
         }

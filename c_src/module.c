@@ -266,7 +266,8 @@ static PyObject *py_position_clf(PyObject *self, PyObject *const *args, Py_ssize
     {
         const double *arg[8] = {vec[0], vec[1], vec[2], vec[3], vec[4], &m, &k1, &eps1};
         double *res[3] = {&V, &LfV, LgV};
-        if (qg_eval(fn, quadgen_position_clf, arg, res) < 0) {
+        if (qg_eval(fn, quadgen_position_clf, arg, res) < 0 || qg_check_finite_output(fn, &V, 1) < 0 ||
+            qg_check_finite_output(fn, &LfV, 1) < 0 || qg_check_finite_output(fn, LgV, 3) < 0) {
             Py_DECREF(items[2]);
             return NULL;
         }
@@ -288,7 +289,7 @@ static PyObject *attitude_clf(const qg_signature *sig, qg_kernel kernel, int eq1
 {
     const char *fn = sig->fname;
     PyObject *o[8], *items[5];
-    double R[9], Rc[9], J[9], K2[9], kR = 0.0, eps2, V, LfV, *LgV, *eR, *eW;
+    double R[9], Rc[9], J[9], K2[9], kR = 0.0, eps2, V, LfV, *LgV = NULL, *eR = NULL, *eW = NULL;
     const double *W, *Wc, *dWc;
     if (qg_parse(sig, args, nargsf, kw, o) < 0 || qg_rotation(fn, "R", o[0], R) < 0 ||
         qg_vector(fn, "Omega", o[1], 3, &W) < 0 || qg_rotation(fn, "R_c", o[2], Rc) < 0 ||
@@ -303,7 +304,9 @@ static PyObject *attitude_clf(const qg_signature *sig, qg_kernel kernel, int eq1
     if (items[2] != NULL && items[3] != NULL && items[4] != NULL) {
         const double *arg[8] = {R, W, Rc, Wc, dWc, J, eq15 ? K2 : &kR, &eps2};
         double *res[5] = {&V, &LfV, LgV, eR, eW};
-        if (qg_eval(fn, kernel, arg, res) == 0) {
+        if (qg_eval(fn, kernel, arg, res) == 0 && qg_check_finite_output(fn, &V, 1) == 0 &&
+            qg_check_finite_output(fn, &LfV, 1) == 0 && qg_check_finite_output(fn, LgV, 3) == 0 &&
+            qg_check_finite_output(fn, eR, 3) == 0 && qg_check_finite_output(fn, eW, 3) == 0) {
             items[0] = PyFloat_FromDouble(V);
             items[1] = PyFloat_FromDouble(LfV);
             return pack(&AttitudeClfType, items, 5);
