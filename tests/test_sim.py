@@ -172,3 +172,32 @@ def test_no_obstacle_tracking_with_standin():
 def test_progress_bar_runs(capsys):
     res = sim.run(_short("static", 0.3), controller=StandIn(), progress=True)
     assert res.summary["steps"] == 300
+
+
+# ----------------------------------------------------------------------------- the real controller
+def _real():
+    return pytest.importorskip("quadgen.controller")
+
+
+def test_real_static_no_obstacles_final_error():
+    """Issue 4: static reference without obstacles, final error < 1 cm after 15 s."""
+    _real()
+    res = sim.run(scn.load("static").replace(obstacles={"kind": "none"}))
+    assert res.summary["final_error_m"] < 0.01
+    assert res.summary["fallback_steps"] == 0
+
+
+def test_real_dynamic_no_obstacles_rms_after_3s():
+    """Issue 4: circle without obstacles, RMS error after 3 s < 5 cm."""
+    _real()
+    res = sim.run(scn.load("dynamic").replace(obstacles={"kind": "none"}))
+    assert res.summary["tracking_rms_after_3s_m"] < 0.05
+
+
+def test_real_seeded_determinism_and_safety_short():
+    _real()
+    sc = scn.load("dynamic").replace(duration=3.0)
+    a, b = sim.run(sc, seed=4), sim.run(sc, seed=4)
+    assert np.array_equal(a.log["X"], b.log["X"]) and np.array_equal(a.log["status"], b.log["status"])
+    assert not a.summary["collided"] and a.summary["min_clearance_m"] > 0.0
+    assert np.any(np.isfinite(a.log["h"]))  # obstacles were sensed and their ĥ logged
