@@ -8,9 +8,10 @@ The checks are reusable (the tests call them with fewer states):
   a_o != 0, radius^2 b changing with b_dot, b_ddot != 0, R_c = R, near-antipodal R_c, ...).
 * :func:`flow_quad` / :func:`flow_attitude` integrate the extended system (eq. 5 with fixed F, M;
   obstacles x_o' = v_o, v_o' = a_o, b' = b_dot, b_dot' = b_ddot; R_c' = R_c hat(Omega_c),
-  Omega_c' = Omega_c_dot) with RK4 substeps of at most ``DT_MAX`` (local error ~1e-18 here, far
-  below every finite-difference error measured); the obstacle, reference and virtual double
-  integrator motions are integrated exactly.
+  Omega_c' = Omega_c_dot) with RK4 substeps of at most ``DT_MAX`` = 5e-5 s (its error in a
+  central difference is <= 6e-10 absolute on the stiffest random case, |Omega| = 14 rad/s with
+  a 1:8 inertia ratio, and ~1e-16 relative at the steps h <= DT_MAX where every case finds its
+  best step); the obstacle, reference and virtual double integrator motions are exact.
 * :func:`fd_checks` differentiates each kernel's own outputs along that flow by central
   differences over a grid of steps h and compares with the kernel's derivative outputs
   (ds/dt vs s', dg_hat/dt vs g_hat_dot, dh/dt vs Gamma1 F + Gamma2.M + Gamma3, dV/dt vs
@@ -40,8 +41,8 @@ from . import closed_form as cf
 from . import kernels as _kernels
 
 E3 = np.array([0.0, 0.0, 1.0])
-DT_MAX = 2.5e-4                       # reference RK4 substep
-H_GRID = 2e-2 * 2.0 ** -np.arange(0, 19)   # central-difference steps, 2e-2 ... 7.6e-8
+DT_MAX = 5e-5                         # reference RK4 substep
+H_GRID = 5e-3 * 2.0 ** -np.arange(0, 17)   # central-difference steps, 5e-3 ... 7.6e-8
 DT_GRID = 1e-2 * 2.0 ** -np.arange(0, 4)   # rk4_step order check, 1e-2 ... 1.25e-3
 REL_FLOOR = 1e-3                     # closed form and backends
 FD_REL_FLOOR = 1e-2                  # finite differences (see module doc)
