@@ -11,7 +11,9 @@ and write files; matplotlib runs on the non-interactive Agg backend.
   (slack used) or fell back.
 * :func:`inputs`     — F and M against their bounds.
 * :func:`barriers`   — ĥ_j(t) of every sensed obstacle and the clearance along the trajectory.
-* :func:`animate`    — GIF (PillowWriter), plus MP4 when ffmpeg is available.
+* :func:`topview`    — x–y view of the run (cross-sections of the static spheres at the flight
+  altitude; for the dynamic field the obstacle paths and their closest approach).
+* :func:`animate`    — 3D + following top view; GIF (PillowWriter), plus MP4 when ffmpeg exists.
 * :func:`write_all`  — all of the above into a run folder; returns the paths.
 """
 from __future__ import annotations
@@ -29,10 +31,16 @@ from matplotlib import animation  # noqa: E402
 REF_STYLE = dict(color="red", linestyle="--", linewidth=1.3, zorder=5)
 TRAJ_STYLE = dict(color="black", linestyle="-", linewidth=1.5, zorder=6)
 SENSED_COLOR = "tab:green"
+STATUS_NAMES = ("optimal", "relaxed", "fallback")
 OTHER_COLOR = "tab:gray"
 
-_U, _V = np.meshgrid(np.linspace(0, 2 * np.pi, 16), np.linspace(0, np.pi, 9))
-_SPHERE = np.stack([np.cos(_U) * np.sin(_V), np.sin(_U) * np.sin(_V), np.cos(_V)])
+def _unit_sphere(nu, nv):
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, nu), np.linspace(0, np.pi, nv))
+    return np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+
+
+_SPHERE = _unit_sphere(16, 9)
+_SPHERE_COARSE = _unit_sphere(11, 7)  # animation frames: ~2x fewer polygons
 
 
 def _get(log, key, default=None):
@@ -54,8 +62,8 @@ def _is_dynamic(log):
     return bool(np.any(np.isfinite(log["obs_t_launch"])) or np.any(log["obs_velocities"] != 0.0))
 
 
-def _sphere(ax, c, r, color, alpha):
-    return ax.plot_surface(c[0] + r * _SPHERE[0], c[1] + r * _SPHERE[1], c[2] + r * _SPHERE[2],
+def _sphere(ax, c, r, color, alpha, mesh=_SPHERE):
+    return ax.plot_surface(c[0] + r * mesh[0], c[1] + r * mesh[1], c[2] + r * mesh[2],
                            color=color, alpha=alpha, linewidth=0, edgecolor="none", antialiased=False,
                            shade=True, zorder=1)
 
@@ -213,7 +221,11 @@ def inputs(log, path, *, F_max=50.0, M_max=0.038, title=None):
     for b in (0.0, F_max):
         axs[0].axhline(b, color="tab:red", linestyle="--", linewidth=0.8)
     Fmax_seen = float(np.nanmax(log["F"])) if len(t) else 1.0
-    axs[0].set_ylim(-0.5, max(min(F_max, 1.3 * Fmax_seen), 6.0) + 0.5)
+    top = max(min(F_max, 1.3 * Fmax_seen), 6.0) + 0.5
+    axs[0].set_ylim(-0.5, top)
+    if F_max > top:
+        axs[0].text(0.01, 0.92, f"F_max = {F_max:g} N (off scale)", transform=axs[0].transAxes,
+                    fontsize=7, color="tab:red", va="top")
     axs[0].set_ylabel("F [N]")
     axs[0].legend(loc="upper right", fontsize=7)
     for i in range(3):
@@ -278,10 +290,76 @@ def barriers(log, path, *, title=None):
     return Path(path)
 
 
-def animate(log, path, *, fps=15, speed=1.0, sensing_range=None, dpi=80, mp4=True, max_frames=None,
-            view=(28, -62)):
-    """GIF of the flight (``speed`` × real time at ``fps``); also ``.mp4`` next to it when
-    ffmpeg is available and ``mp4``. Returns the list of written paths."""
+def _slice_radius(centers, radii, z):
+    """Radius of each sphere's cross-section with the horizontal plane at height z (0 if none)."""
+    dz = z - centers[:, 2]
+    return np.sqrt(np.maximum(radii * radii - dz * dz, 0.0))
+
+
+def topview(log, path, *, title=None):
+    """Top view (x–y): trajectory and reference over the obstacles. Static field: each sphere's
+    cross-section at the reference altitude (filled; green if ever sensed) and its outline
+    (dotted). Dynamic field: each obstacle's straight path and its sphere at the instant of its
+    closest approach to the vehicle, with the vehicle's position then."""
+    X, xd = log["X"], log["xd"]
+    t_log = log["t"]
+    c, r = log["obs_centers"], log["obs_radii"]
+    sensed = _sensed(log)
+    ever = sensed.any(axis=0) if len(sensed) else np.zeros(len(r), bool)
+    fig, ax = plt.subplots(figsize=(7, 7))
+    from matplotlib.patches import Circle
+
+    if not _is_dynamic(log):
+        z = float(np.median(xd[:, 2]))
+        rz = _slice_radius(c, r, z)
+        for j in range(len(r)):
+            col = SENSED_COLOR if ever[j] else OTHER_COLOR
+            ax.add_patch(Circle(c[j, :2], r[j], fill=False, linestyle=":", linewidth=0.7, color=col))
+            if rz[j] > 0:
+                ax.add_patch(Circle(c[j, :2], rz[j], color=col, alpha=0.45 if ever[j] else 0.25, linewidth=0))
+        sub = f"filled: cross-sections at z = {z:.2f} m, dotted: outlines"
+    else:
+        T = t_log[-1]
+        for j in range(len(r)):
+            tl = log["obs_t_launch"][j]
+            if _get(log, "obs_skipped", np.zeros(len(r), bool))[j] or tl > T:
+                continue
+            ts = t_log[t_log >= tl]
+            P = c[j] + log["obs_velocities"][j] * (ts - tl)[:, None]
+            d = np.linalg.norm(P - X[len(t_log) - len(ts):, 0:3], axis=1) - r[j]
+            kk = int(np.argmin(d))
+            col = SENSED_COLOR if ever[j] else OTHER_COLOR
+            ax.plot(P[:, 0], P[:, 1], color=col, linewidth=0.7, alpha=0.7)
+            ax.annotate("", P[min(len(P) - 1, 300), :2], P[0, :2],
+                        arrowprops=dict(arrowstyle="->", color=col, linewidth=0.8))
+            ax.add_patch(Circle(P[kk, :2], r[j], color=col, alpha=0.35, linewidth=0))
+            q = X[len(t_log) - len(ts) + kk, 0:3]
+            ax.plot(*q[:2], ".", color="blue", markersize=4)
+            ax.annotate(f"{ts[kk]:.1f} s", P[kk, :2], fontsize=7, ha="center", va="center")
+        sub = "obstacle paths; spheres at closest approach (blue dot: vehicle then)"
+    ax.plot(xd[:, 0], xd[:, 1], **REF_STYLE, label="reference")
+    ax.plot(X[:, 0], X[:, 1], **TRAJ_STYLE, label="trajectory")
+    ax.set_aspect("equal")
+    lo, hi = _limits(log)
+    ax.set_xlim(lo[0], hi[0]); ax.set_ylim(lo[1], hi[1])
+    ax.set_xlabel("x [m]"); ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title((title or "top view") + "\n" + sub, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def animate(log, path, *, fps=10, speed=1.0, sensing_range=None, dpi=72, mp4=True, max_frames=None,
+            view=(28, -62), window=3.0):
+    """Animation of the flight, ``speed`` × real time at ``fps``: a 3D view (left) and a top view
+    following the vehicle (right; spheres cut at the vehicle's altitude, sensing range circle).
+    Writes a GIF (PillowWriter) and, when ffmpeg is available and ``mp4``, an MP4 next to it.
+    Returns the list of written paths."""
+    from matplotlib.patches import Circle
+
     path = Path(path)
     t_log = log["t"]
     T = float(t_log[-1])
@@ -292,73 +370,113 @@ def animate(log, path, *, fps=15, speed=1.0, sensing_range=None, dpi=80, mp4=Tru
     sensed = _sensed(log)
     X, xd = log["X"], log["xd"]
     radii = log["obs_radii"]
+    N = len(radii)
     dynamic = _is_dynamic(log)
     rs = float(sensing_range) if sensing_range is not None else float(_get(log, "sensing_range", np.array(2.0)))
     lo, hi = _limits(log)
+    status = log["status"]
 
-    fig = plt.figure(figsize=(7.5, 6.0))
-    ax = fig.add_subplot(1, 1, 1, projection="3d", computed_zorder=False)
+    fig = plt.figure(figsize=(11.0, 5.2))
+    ax = fig.add_subplot(1, 2, 1, projection="3d", computed_zorder=False)
+    ax2 = fig.add_subplot(1, 2, 2)
+    fig.subplots_adjust(left=0.0, right=0.97, bottom=0.1, top=0.92, wspace=0.05)
     ax.plot(*xd.T, **REF_STYLE)
     traj, = ax.plot([], [], [], **TRAJ_STYLE)
     dot, = ax.plot([], [], [], "o", color="blue", markersize=4, zorder=7)
     thrust, = ax.plot([], [], [], color="blue", linewidth=1.5, zorder=7)
     ring, = ax.plot([], [], [], color="tab:blue", linewidth=0.6, alpha=0.6, zorder=4)
-    text = ax.text2D(0.02, 0.95, "", transform=ax.transAxes, fontsize=9)
     ax.view_init(*view)
     _setup_3d(ax, lo, hi, "")
+    title = fig.suptitle("", fontsize=10)
     th = np.linspace(0, 2 * np.pi, 60)
+
+    # top view
+    ax2.plot(xd[:, 0], xd[:, 1], **REF_STYLE, label="reference")
+    traj2, = ax2.plot([], [], **TRAJ_STYLE, label="trajectory")
+    dot2, = ax2.plot([], [], "o", color="blue", markersize=5, zorder=7)
+    head2, = ax2.plot([], [], color="blue", linewidth=1.5, zorder=7)
+    sense2 = Circle((0, 0), rs, fill=False, color="tab:blue", linestyle="--", linewidth=0.8, label="sensing range")
+    ax2.add_patch(sense2)
+    cut = [Circle((0, 0), 0.1, color=OTHER_COLOR, alpha=0.5, linewidth=0, visible=False) for _ in range(N)]
+    outline = [Circle((0, 0), 0.1, fill=False, linestyle=":", linewidth=0.6, color=OTHER_COLOR, visible=False)
+               for _ in range(N)]
+    for pch in cut + outline:
+        ax2.add_patch(pch)
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("x [m]"); ax2.set_ylabel("y [m]")
+    ax2.grid(alpha=0.3)
+    ax2.legend(loc="lower right", fontsize=7)
+    ax2.set_title("top view at the vehicle's altitude (spheres cut by the plane)", fontsize=8)
 
     static_surfs = []
     if not dynamic:
-        for j in range(len(radii)):
-            static_surfs.append(_sphere(ax, log["obs_centers"][j], radii[j], OTHER_COLOR, 0.12))
+        for j in range(N):
+            static_surfs.append(_sphere(ax, log["obs_centers"][j], radii[j], OTHER_COLOR, 0.12, _SPHERE_COARSE))
     dyn_surfs = []
 
     def draw(i):
         t = frame_t[i]
         k = _tick(log, t)
         ks = min(k, len(sensed) - 1) if len(sensed) else 0
-        traj.set_data_3d(X[: k + 1, 0], X[: k + 1, 1], X[: k + 1, 2])
         p = X[k, 0:3]
-        dot.set_data_3d([p[0]], [p[1]], [p[2]])
         b3 = X[k, 6:15].reshape(3, 3)[:, 2]
         q = p + 0.6 * b3
+        traj.set_data_3d(X[: k + 1, 0], X[: k + 1, 1], X[: k + 1, 2])
+        dot.set_data_3d([p[0]], [p[1]], [p[2]])
         thrust.set_data_3d([p[0], q[0]], [p[1], q[1]], [p[2], q[2]])
         ring.set_data_3d(p[0] + rs * np.cos(th), p[1] + rs * np.sin(th), np.full_like(th, p[2]))
-        now = sensed[ks] if len(sensed) else np.zeros(len(radii), bool)
+        now = sensed[ks] if len(sensed) else np.zeros(N, bool)
+        centers, exists = obstacle_positions(log, t_log[k])
         if dynamic:
-            for s in dyn_surfs:
-                s.remove()
+            for srf in dyn_surfs:
+                srf.remove()
             dyn_surfs.clear()
-            centers, exists = obstacle_positions(log, t_log[k])
             for j in np.flatnonzero(exists & _inside(centers, radii, lo, hi)):
                 dyn_surfs.append(_sphere(ax, centers[j], radii[j], SENSED_COLOR if now[j] else OTHER_COLOR,
-                                         0.6 if now[j] else 0.2))
+                                         0.6 if now[j] else 0.2, _SPHERE_COARSE))
         else:
-            for j, s in enumerate(static_surfs):
-                s.set_facecolor(SENSED_COLOR if now[j] else OTHER_COLOR)
-                s.set_alpha(0.6 if now[j] else 0.12)
-        st = int(log["status"][min(k, len(log["status"]) - 1)]) if len(log["status"]) else 0
-        text.set_text(f"t = {t_log[k]:5.2f} s   sensed {int(now.sum())}   "
-                      f"{('optimal', 'relaxed', 'fallback')[st]}")
+            for j, srf in enumerate(static_surfs):
+                srf.set_facecolor(SENSED_COLOR if now[j] else OTHER_COLOR)
+                srf.set_alpha(0.6 if now[j] else 0.12)
+        # top view
+        traj2.set_data(X[: k + 1, 0], X[: k + 1, 1])
+        dot2.set_data([p[0]], [p[1]])
+        head2.set_data([p[0], p[0] + 0.6 * b3[0]], [p[1], p[1] + 0.6 * b3[1]])
+        sense2.center = (p[0], p[1])
+        rz = _slice_radius(centers, radii, p[2])
+        for j in range(N):
+            col = SENSED_COLOR if now[j] else OTHER_COLOR
+            vis = bool(exists[j])
+            outline[j].set_visible(vis)
+            outline[j].center = tuple(centers[j, :2])
+            outline[j].set_radius(radii[j])
+            outline[j].set_color(col)
+            cut[j].set_visible(vis and rz[j] > 0)
+            cut[j].center = tuple(centers[j, :2])
+            cut[j].set_radius(max(rz[j], 1e-3))
+            cut[j].set_color(col)
+        ax2.set_xlim(p[0] - window, p[0] + window)
+        ax2.set_ylim(p[1] - window, p[1] + window)
+        st = int(status[min(k, len(status) - 1)]) if len(status) else 0
+        clr = log["clearance"][min(k, len(log["clearance"]) - 1)] if len(log["clearance"]) else np.inf
+        title.set_text(f"t = {t_log[k]:5.2f} s    sensed {int(now.sum())}    QP {STATUS_NAMES[st]}    "
+                       f"clearance {clr:.2f} m" if np.isfinite(clr) else
+                       f"t = {t_log[k]:5.2f} s    QP {STATUS_NAMES[st]}")
 
-    written = []
-    writer = animation.PillowWriter(fps=fps)
-    with writer.saving(fig, str(path), dpi):
+    writers = [(animation.PillowWriter(fps=fps), path)]
+    if mp4 and animation.FFMpegWriter.isAvailable():
+        writers.append((animation.FFMpegWriter(fps=fps), path.with_suffix(".mp4")))
+    from contextlib import ExitStack
+
+    with ExitStack() as stack:
+        for w, pth in writers:
+            stack.enter_context(w.saving(fig, str(pth), dpi))
         for i in range(n_frames):
             draw(i)
-            writer.grab_frame()
-    written.append(path)
-    if mp4 and animation.FFMpegWriter.isAvailable():
-        mp4_path = path.with_suffix(".mp4")
-        w = animation.FFMpegWriter(fps=fps)
-        with w.saving(fig, str(mp4_path), dpi):
-            for i in range(n_frames):
-                draw(i)
+            for w, _ in writers:
                 w.grab_frame()
-        written.append(mp4_path)
     plt.close(fig)
-    return written
+    return [pth for _, pth in writers]
 
 
 def write_all(log, out_dir, *, name="run", snapshot_times=None, F_max=50.0, M_max=0.038,
@@ -377,6 +495,7 @@ def write_all(log, out_dir, *, name="run", snapshot_times=None, F_max=50.0, M_ma
         "errors": errors(log, out / "fig5_errors.png", title=f"{name}: tracking errors"),
         "inputs": inputs(log, out / "inputs.png", F_max=F_max, M_max=M_max, title=f"{name}: inputs and bounds (dashed)"),
         "barriers": barriers(log, out / "barriers.png", title=f"{name}: barrier values ĥ_j and clearance"),
+        "topview": topview(log, out / "topview.png", title=f"{name}: top view"),
     }
     if animate_run:
         files = animate(log, out / "animation.gif", **(animation_kw or {}))

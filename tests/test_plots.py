@@ -32,7 +32,7 @@ def test_write_all(tmp_path, which, static_run, dynamic_run):
     res = static_run if which == "static" else dynamic_run
     paths = plots.write_all(res.log, tmp_path, name=which, animation_kw=dict(max_frames=4, mp4=False))
     fig = "fig4_snapshots.png" if which == "static" else "fig6_snapshots.png"
-    for name in (fig, "fig5_errors.png", "inputs.png", "barriers.png"):
+    for name in (fig, "fig5_errors.png", "inputs.png", "barriers.png", "topview.png"):
         assert (tmp_path / name).is_file()
         _png_ok(tmp_path / name)
     with Image.open(paths["animation"]) as im:
