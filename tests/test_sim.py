@@ -201,3 +201,14 @@ def test_real_seeded_determinism_and_safety_short():
     assert np.array_equal(a.log["X"], b.log["X"]) and np.array_equal(a.log["status"], b.log["status"])
     assert not a.summary["collided"] and a.summary["min_clearance_m"] > 0.0
     assert np.any(np.isfinite(a.log["h"]))  # obstacles were sensed and their ĥ logged
+
+
+def test_real_sensing_range_from_scenario_controller_table():
+    _real()
+    sc = scn.load("static").replace(duration=1.0, controller={"sensing": {"range": 1.2}})
+    res = sim.run(sc, seed=0)
+    assert float(res.log["sensing_range"]) == 1.2
+    t = res.log["t"][:-1]
+    P = res.field.positions_at(t)
+    d = np.linalg.norm(P - res.log["X"][:-1, None, 0:3], axis=2)
+    assert np.array_equal(res.log["sensed"], d <= 1.2)
