@@ -209,7 +209,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     n, dt, sub = scenario.n_ticks, scenario.dt, scenario.plant_substeps
     plant = Plant(m=m, J=J, g=g, dt=dt, substeps=sub)
     traj = scenario.trajectory
-    ts = np.arange(n + 1) * dt
+    ts = np.arange(n + 1) / scenario.control_hz  # k / f: exact at integer seconds (launch times)
     xd, vd, ad, jd, sd = (np.ascontiguousarray(a) for a in traj.sample(ts))
     yaw = float(traj.yaw)
     N = len(field)
