@@ -212,3 +212,14 @@ def test_real_sensing_range_from_scenario_controller_table():
     P = res.field.positions_at(t)
     d = np.linalg.norm(P - res.log["X"][:-1, None, 0:3], axis=2)
     assert np.array_equal(res.log["sensed"], d <= 1.2)
+
+
+def test_scenario_dict_roundtrip_and_overrides():
+    for name in scn.BUILTIN:
+        s = scn.load(name)
+        t = scn.from_dict(s.to_dict(), source=s.source)
+        assert t.to_dict() == s.to_dict()
+        assert np.array_equal(t.make_field(3).centers, s.make_field(3).centers)
+    d = scn.load("dynamic").replace(obstacles=dict(scn.load("dynamic").obstacles, per_wave=3, n_waves=2, speed=2.0))
+    f = d.make_field(0)
+    assert len(f) == 6 and np.all(f.speed == 2.0) and np.array_equal(f.t_launch, [0, 0, 0, 2, 2, 2])
