@@ -52,7 +52,7 @@ LOG_FIELDS = {
     "h": "(n, N) ĥ_j of each field obstacle j while it is sensed (and kept by the controller), NaN otherwise",
     "sensed": "(n, N) bool: obstacle j within the sensing range at tick k",
     "clearance": "(n,) minimum clearance over the tick's plant steps and all obstacles [m]",
-    "x_plant": "(n·substeps+1, 3) vehicle position at every plant step",
+    "x_plant": "(n·substeps+1, 3) vehicle position at every plant step (saved only if substeps > 1)",
     "obs_centers": "(N, 3) obstacle centre at launch", "obs_radii": "(N,)",
     "obs_velocities": "(N, 3)", "obs_t_launch": "(N,) (−inf: always present)",
     "obs_skipped": "(N,) bool launch cancelled",
@@ -165,6 +165,8 @@ class SimResult:
         for k in ("h", "e_R", "att_angle", "F_c", "R_c", "clearance"):  # diagnostics: float32
             if k in log:
                 log[k] = log[k].astype(np.float32)
+        if len(log["x_plant"]) == len(log["X"]):  # one plant step per tick: it is X[:, 0:3]
+            del log["x_plant"]
         np.savez_compressed(out / "log.npz", **log)
         (out / "summary.json").write_text(json.dumps(self.summary, indent=2) + "\n")
         sc = self.scenario.to_dict()
