@@ -2,7 +2,20 @@
 #include "args.h"
 
 #include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
 #include <string.h>
+
+int qg_value_error(const char *fmt, ...)
+{
+    char buf[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    PyErr_SetString(PyExc_ValueError, buf);
+    return -1;
+}
 
 int qg_parse(const qg_signature *sig, PyObject *const *args, Py_ssize_t nargsf, PyObject *kwnames,
              PyObject **out)
@@ -161,22 +174,29 @@ int qg_matrix3(const char *fname, const char *argname, PyObject *obj, double *ou
     return 0;
 }
 
-int qg_rotation(const char *fname, const char *argname, PyObject *obj, double *out)
+double qg_orthonormality_error(const double *R)
 {
+    double worst = 0.0;
     int i, j, k;
-    double det;
-    if (qg_matrix3(fname, argname, obj, out) < 0) return -1;
     for (i = 0; i < 3; i++) {
         for (j = 0; j < 3; j++) {
             double dot = 0.0;
-            for (k = 0; k < 3; k++) dot += out[3 * k + i] * out[3 * k + j];
-            if (fabs(dot - (i == j ? 1.0 : 0.0)) > 1e-6) {
-                PyErr_Format(PyExc_ValueError,
-                             "%s(): argument '%s' is not a rotation matrix: |R^T R - I| = %g > 1e-6",
-                             fname, argname, fabs(dot - (i == j ? 1.0 : 0.0)));
-                return -1;
-            }
+            for (k = 0; k < 3; k++) dot += R[3 * k + i] * R[3 * k + j];
+            dot = fabs(dot - (i == j ? 1.0 : 0.0));
+            if (!(dot <= worst)) worst = dot; /* NaN propagates */
         }
+    }
+    return worst;
+}
+
+int qg_rotation(const char *fname, const char *argname, PyObject *obj, double *out)
+{
+    double det, err;
+    if (qg_matrix3(fname, argname, obj, out) < 0) return -1;
+    err = qg_orthonormality_error(out);
+    if (err > QG_SO3_TOL) {
+        return qg_value_error("%s(): argument '%s' is not a rotation matrix: |R^T R - I| = %g > %g",
+                              fname, argname, err, QG_SO3_TOL);
     }
     det = out[0] * (out[4] * out[8] - out[5] * out[7]) - out[1] * (out[3] * out[8] - out[5] * out[6]) +
           out[2] * (out[3] * out[7] - out[4] * out[6]);

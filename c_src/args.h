@@ -29,6 +29,9 @@ typedef struct {
     const char *names[QG_MAX_ARGS];
 } qg_signature;
 
+/* Raise ValueError with a printf-formatted message (C values: %g, %ld, ...); returns -1. */
+int qg_value_error(const char *fmt, ...);
+
 /* Fill out[0..nargs) from a vectorcall (args, nargsf, kwnames); 0 on success, -1 with an error. */
 int qg_parse(const qg_signature *sig, PyObject *const *args, Py_ssize_t nargsf, PyObject *kwnames,
              PyObject **out);
@@ -46,7 +49,13 @@ int qg_vector(const char *fname, const char *argname, PyObject *obj, npy_intp n,
 /* A (3, 3) matrix copied row-major into out[9]. */
 int qg_matrix3(const char *fname, const char *argname, PyObject *obj, double *out);
 
-/* A rotation matrix: (3, 3), |R^T R - I| <= 1e-6 entrywise and det R > 0; copied row-major. */
+/* Tolerance on |R^T R - I| (entrywise) for a matrix to count as a rotation. */
+#define QG_SO3_TOL 1e-6
+
+/* max |R^T R - I| entrywise of a row-major 3x3 matrix (NaN if R has NaN). */
+double qg_orthonormality_error(const double *R);
+
+/* A rotation matrix: (3, 3), |R^T R - I| <= QG_SO3_TOL entrywise and det R > 0; copied row-major. */
 int qg_rotation(const char *fname, const char *argname, PyObject *obj, double *out);
 
 /* A (3, 3) symmetric positive definite matrix or its (3,) positive diagonal (J, K2), row-major. */

@@ -138,8 +138,7 @@ static int parse_cbf_params(const char *fname, PyObject **o, cbf_params *p)
 static int check_radius_squared(const char *fname, const char *argname, double b)
 {
     if (!(b > 0.0)) {
-        PyErr_Format(PyExc_ValueError, "%s(): %s = radius^2 must be > 0, got %g", fname, argname, b);
-        return -1;
+        return qg_value_error("%s(): %s = radius^2 must be > 0, got %g", fname, argname, b);
     }
     return 0;
 }
@@ -216,9 +215,8 @@ static PyObject *py_cbf_terms_batch(PyObject *self, PyObject *const *args, Py_ss
     if (qg_array(fn, "sigma", o[5], 2, shape, &sig) < 0 || parse_cbf_params(fn, o + 6, &p) < 0) return NULL;
     for (i = 0; i < n; i++) {
         if (!(obs[12 * i + 9] > 0.0)) {
-            PyErr_Format(PyExc_ValueError,
-                         "%s(): obstacles[%ld, 9] = radius^2 must be > 0, got %g", fn, (long)i,
-                         obs[12 * i + 9]);
+            qg_value_error("%s(): obstacles[%ld, 9] = radius^2 must be > 0, got %g", fn, (long)i,
+                           obs[12 * i + 9]);
             return NULL;
         }
     }
@@ -416,7 +414,17 @@ static PyObject *py_rk4_step(PyObject *self, PyObject *const *args, Py_ssize_t n
     {
         const double *arg[7] = {X, &F, M, &dt, &m, J, &g};
         double *res[1] = {tmp}; /* out may alias X: evaluate into a local buffer first */
+        double err;
         if (qg_eval(fn, quadgen_rk4_step, arg, res) < 0 || qg_check_finite_output(fn, tmp, 18) < 0) {
+            Py_DECREF(r);
+            return NULL;
+        }
+        /* Newton-Schulz re-orthonormalisation only converges for small rotations per step */
+        err = qg_orthonormality_error(tmp + 6);
+        if (err > QG_SO3_TOL) {
+            qg_value_error("%s(): the step left SO(3) (|R^T R - I| = %g): dt = %g is too large for "
+                           "|Omega| here, reduce dt",
+                           fn, err, dt);
             Py_DECREF(r);
             return NULL;
         }

@@ -42,8 +42,7 @@ def backend():
         X = np.concatenate([_flat(x, 3, "x"), _flat(v, 3, "v"), _mat(R, "R"), _flat(Omega, 3, "Omega")])
         obs = np.concatenate([_flat(xo, 3, "xo"), _flat(vo, 3, "vo"), _flat(ao, 3, "ao"), [b, bdot, bddot]])
         out = fn["cbf_terms"](X, obs, [a1, a2, a3], m, _mat(J, "J"), g, beta, gamma)
-        vals = [float(o) for o in out]
-        return _c.CbfTerms((*vals[:5], _vec(out[5]), vals[6]))
+        return _c.CbfTerms(tuple(_vec(o) if k == 5 else float(o) for k, o in enumerate(out)))
 
     def cbf_terms_batch(x, v, R, Omega, obstacles, sigma, *, m, J, g, beta, gamma):
         X = np.concatenate([_flat(x, 3, "x"), _flat(v, 3, "v"), _mat(R, "R"), _flat(Omega, 3, "Omega")])

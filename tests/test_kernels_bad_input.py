@@ -331,3 +331,25 @@ def test_overflowing_results_raise():
     with pytest.raises(ValueError, match="cbf_terms.*not finite"):
         K.cbf_terms(np.full(3, 1e200), z, np.eye(3), z, z, z, z, 0.25, 0.0, 0.0, m=1.0, J=np.ones(3), g=9.81,
                     beta=1.5, gamma=1.0, a1=0.1, a2=1.0, a3=0.0)
+
+
+def test_rk4_step_that_leaves_so3_raises_instead_of_returning_garbage():
+    """Newton-Schulz only converges for small per-step rotations: a huge dt is an error."""
+    J = np.array([2.32e-3, 2.32e-3, 7.6e-3])
+    X = np.concatenate([np.zeros(6), np.eye(3).ravel(), [14.0, 3.0, 1.0]])
+    with pytest.raises(ValueError, match=r"left SO\(3\).*dt = 0\.3 is too large"):
+        kernels.rk4_step(X, 5.0, np.zeros(3), 0.3, m=0.52, J=J, g=9.81)
+    X1 = kernels.rk4_step(X, 5.0, np.zeros(3), 1e-3, m=0.52, J=J, g=9.81)
+    R = X1[6:15].reshape(3, 3)
+    assert np.abs(R.T @ R - np.eye(3)).max() < 1e-12
+
+
+def test_error_messages_carry_the_offending_numbers():
+    J = np.array([2.32e-3, 2.32e-3, 7.6e-3])
+    z = np.zeros(3)
+    with pytest.raises(ValueError, match=r"\|R\^T R - I\| = 0\.21 > 1e-06"):
+        kernels.cbf_terms(z, z, 1.1 * np.eye(3), z, np.ones(3), z, z, 0.25, 0.0, 0.0, m=0.52, J=J, g=9.81,
+                          beta=1.5, gamma=1.0, a1=0.1, a2=1.0, a3=0.0)
+    with pytest.raises(ValueError, match=r"b = radius\^2 must be > 0, got -0\.2"):
+        kernels.cbf_terms(z, z, np.eye(3), z, np.ones(3), z, z, -0.2, 0.0, 0.0, m=0.52, J=J, g=9.81,
+                          beta=1.5, gamma=1.0, a1=0.1, a2=1.0, a3=0.0)
