@@ -289,7 +289,11 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
                 hv = info.get("h")
                 if hv is not None:
                     h_ticks.append((k, sidx, info.get("kept"), hv))
-        advance(X, F, M, x_plant[1 + k * sub: 1 + (k + 1) * sub])
+        try:
+            advance(X, F, M, x_plant[1 + k * sub: 1 + (k + 1) * sub])
+        except ValueError as e:  # the kernel refuses a step that leaves SO(3) or is non-finite
+            raise FloatingPointError(f"plant integration failed at t={t:.4f} s "
+                                     f"(F={F!r}, M={np.asarray(M).tolist()}): {e}") from e
         Xs[k + 1] = X
         if not isfinite(X[0]):  # cheap guard; full check below
             raise FloatingPointError(f"state became non-finite at t={t + dt:.4f}")
