@@ -353,7 +353,7 @@ def topview(log, path, *, title=None):
 
 
 def animate(log, path, *, fps=10, speed=1.0, sensing_range=None, dpi=72, mp4=True, max_frames=None,
-            view=(28, -62), window=3.0):
+            view=(28, -62), window=3.0, progress=False):
     """Animation of the flight, ``speed`` × real time at ``fps``: a 3D view (left) and a top view
     following the vehicle (right; spheres cut at the vehicle's altitude, sensing range circle).
     Writes a GIF (PillowWriter) and, when ffmpeg is available and ``mp4``, an MP4 next to it.
@@ -471,7 +471,12 @@ def animate(log, path, *, fps=10, speed=1.0, sensing_range=None, dpi=72, mp4=Tru
     with ExitStack() as stack:
         for w, pth in writers:
             stack.enter_context(w.saving(fig, str(pth), dpi))
-        for i in range(n_frames):
+        frames = range(n_frames)
+        if progress:
+            from tqdm import tqdm
+
+            frames = tqdm(frames, desc=f"animation {path.name}", unit="frame", leave=False, delay=1.0)
+        for i in frames:
             draw(i)
             for w, _ in writers:
                 w.grab_frame()
@@ -480,7 +485,7 @@ def animate(log, path, *, fps=10, speed=1.0, sensing_range=None, dpi=72, mp4=Tru
 
 
 def write_all(log, out_dir, *, name="run", snapshot_times=None, F_max=50.0, M_max=0.038,
-              animation_kw=None, animate_run=True):
+              animation_kw=None, animate_run=True, progress=False):
     """Every figure of a run (and the animation) into ``out_dir``; returns {name: path}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -498,7 +503,7 @@ def write_all(log, out_dir, *, name="run", snapshot_times=None, F_max=50.0, M_ma
         "topview": topview(log, out / "topview.png", title=f"{name}: top view"),
     }
     if animate_run:
-        files = animate(log, out / "animation.gif", **(animation_kw or {}))
+        files = animate(log, out / "animation.gif", **dict(dict(progress=progress), **(animation_kw or {})))
         paths["animation"] = files[0]
         if len(files) > 1:
             paths["animation_mp4"] = files[1]

@@ -84,7 +84,7 @@ def run(args):
         veh = result.params.vehicle
         kw = dict(F_max=float(veh.F_max), M_max=np.asarray(veh.M_max, dtype=float))
         figs = plots.write_all(result.log, out, name=f"{sc.name} (seed {seed})", snapshot_times=sc.snapshots,
-                               animate_run=not args.no_animation, **kw)
+                               animate_run=not args.no_animation, progress=not args.quiet, **kw)
         files += list(figs.values())
     print(format_summary(result.summary, out, files))
     return 1 if result.summary["collided"] else 0
