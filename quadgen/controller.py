@@ -1,0 +1,288 @@
+"""The sequential CBF-CLF-QP controller (paper §5 as interpreted in DESIGN §4).
+
+One tick of :meth:`SequentialController.step`::
+
+    position QP (closed form)  →  f*  →  T = f* + m g e3 (tilt-limited)  →  F_c, R_c
+    Ω_c, Ω̇_c (attitude_reference.CommandRate)  →  attitude CLF V_R, LfV, LgV
+    CBF terms of every reported obstacle (one batched kernel call)  →  keep ≤ max_obstacles
+    orientation QP on the persistent OSQP workspace  →  F, M  →  clip  →  verify rows
+
+Public API (fixed)::
+
+    ctl = SequentialController(Params.paper())
+    cmd = ctl.step(t, state, ref, obstacles)     # Command(F, M, status, info)
+    ctl.reset()
+
+``state``: a :class:`~quadgen.types.State` or the flat (18,) X = [x, v, R row-major, Ω].
+``obstacles``: a list of :class:`~quadgen.types.Obstacle` or an (N, 12) float array of kernel
+rows [xo, vo, ao, b = r², ḃ, b̈] (the fast path). ``step`` does not filter by range: the list is
+what the sensor reports (see :mod:`quadgen.sensing`).
+
+Status
+------
+``'optimal'``  the QP solved and every kept CBF row holds, Γ1F + Γ2·M + Γ3 + γ_B ĥ^(2a+1) ≥ −1e-6
+               (checked in physical units on the returned, clipped command).
+``'relaxed'``  the QP solved but some CBF row is relaxed: hard problem infeasible (paper Remark 4)
+               so the exact-penalty slack is in use; ``info['slack']`` holds each row's
+               violation max(0, −row) in physical units (ĥ̇ units, m²/s²).
+``'fallback'`` no QP solution could be used; ``info['fallback_reason']`` says why:
+               * ``'invalid_state'`` — a non-finite state value, or R farther than
+                 ``solver.R_project_tol`` from SO(3) (or a reflection): F = m g (hover), M = 0;
+               * ``'solver'`` — OSQP did not converge (max_iter) or returned a non-finite
+                 point: its last iterate clipped to the bounds when finite, otherwise the
+                 tracking-only command (F = F_c, M = the saturated min-norm CLF torque).
+
+Every returned command is finite, 0 ≤ F ≤ F_max and |M_i| ≤ M_max,i.
+
+Bad inputs (documented behaviour, tested in tests/test_controller_inputs.py)
+---------------------------------------------------------------------------
+* NaN/inf in the state: ``State`` itself refuses them (ValueError); a flat array or a mutated
+  State reaching ``step`` gives ``'fallback'`` / ``'invalid_state'``.
+* R not orthonormal: within 1e-6 used as is; up to ``solver.R_project_tol`` (max-abs of RᵀR − I)
+  projected to the nearest rotation (``info['R_projected']`` = the error); beyond → fallback.
+* Non-positive radius or non-finite obstacle data: ValueError (``Obstacle`` refuses them; the
+  array path is checked by the kernel, the message names the row).
+* More obstacles than ``solver.max_obstacles``: the ones with the smallest ĥ are kept;
+  ``info['dropped']`` counts the others and ``info['kept']`` lists the kept input indices.
+* An obstacle already touching or containing the vehicle, or ĥ < 0 on first detection: the row
+  is kept; with a = 1 the odd power γ_B ĥ³ < 0 demands ĥ̇ > 0, pushing back into the safe set
+  (``'relaxed'`` when the bounds do not allow it). ``info['touching']`` and
+  ``info['h_negative']`` list such obstacles (indices into ``info['kept']``).
+
+Design choices (measured, see the issue-3 closing note and ``benchmarks/bench_controller.py``)
+---------------------------------------------------------------------------------------------
+* Position QP: closed form (exact; OSQP solves the same QP 10x slower, kept as the oracle).
+* Ω_c: filtered SO(3)-log difference of successive R_c (``attitude.omega_c = "difference"``).
+* Attitude CLF: the eq. (3) form by default (``attitude.clf = "eq3"``).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from . import kernels
+from .attitude_reference import CommandRate
+from .orientation_qp import OrientationQP
+from .params import Params, sigma_rows
+from .position_qp import make_position_qp, thrust_vector_limit
+from .types import Command, State, obstacle_rows
+
+__all__ = ["SequentialController", "ROW_TOL"]
+
+ROW_TOL = 1e-6  # a CBF row counts as holding when ≥ −ROW_TOL (physical units)
+_I3 = np.eye(3)
+_SOLVED = ("solved", "solved inaccurate")
+_EMPTY = np.zeros(0)
+_EMPTY3 = np.zeros((0, 3))
+_EMPTY_I = np.zeros(0, dtype=int)
+_perf = time.perf_counter
+
+
+def _project_so3(R):
+    U, _, Vt = np.linalg.svd(R)
+    D = np.eye(3)
+    D[2, 2] = np.sign(np.linalg.det(U @ Vt))
+    return np.ascontiguousarray(U @ D @ Vt)
+
+
+class SequentialController:
+    """Sequential CBF-CLF-QP controller; see the module docstring."""
+
+    def __init__(self, params=None, *, backend=None):
+        params = Params.paper() if params is None else params
+        if not isinstance(params, Params):
+            raise TypeError(f"params must be a quadgen.Params, got {type(params).__name__}")
+        self.params = params
+        k = kernels if backend is None else kernels.get_backend(backend)
+        self._k_pos = k.position_clf
+        self._k_cmd = k.attitude_command
+        self._k_cbf = k.cbf_terms_batch
+        veh, pos, att, bar, sol = params.vehicle, params.position, params.attitude, params.barrier, params.solver
+        self.m = float(veh.m)
+        self.g = float(veh.g)
+        J = np.ascontiguousarray(veh.J, dtype=float)
+        self.J = np.ascontiguousarray(np.diag(J)) if np.count_nonzero(J - np.diag(np.diag(J))) == 0 else J
+        self.F_max = float(veh.F_max)
+        self.M_max = np.asarray(veh.M_max, dtype=float).copy()
+        self.k1, self.eps1 = float(pos.k1), float(pos.eps1)
+        self.max_tilt = float(pos.max_tilt_deg)
+        self._tan_tilt = math.tan(math.radians(self.max_tilt)) if self.max_tilt > 0.0 else None
+        self.eta2 = float(att.eta2)
+        self.eps2 = float(att.eps2)
+        if att.clf == "eq15":
+            self._k_att = k.attitude_clf_eq15
+            self._att_kw = dict(J=self.J, K2=np.ascontiguousarray(att.K2, dtype=float), eps2=self.eps2)
+        else:
+            self._k_att = k.attitude_clf_eq3
+            self._att_kw = dict(J=self.J, kR=float(att.kR), eps2=self.eps2)
+        self.beta, self.gamma, self.gamma_B = float(bar.beta), float(bar.gamma), float(bar.gamma_B)
+        self.power = 2.0 * float(bar.a) + 1.0
+        self._cube = self.power == 3.0
+        self.N_max = int(sol.max_obstacles)
+        self.R_project_tol = float(sol.R_project_tol)
+        self._barrier = bar
+        self._lambda2 = float(att.lambda2)
+        self._pos_qp = make_position_qp(params)
+        self._oqp = OrientationQP(params)
+        self._rate = CommandRate(att.omega_c, att.omega_c_tau, g=self.g)
+        self._hover = min(self.m * self.g, self.F_max)
+        self.reset()
+
+    # ------------------------------------------------------------------ public
+    def reset(self):
+        """Forget all history: Ω_c filter, OSQP warm start, tick counter."""
+        self._rate.reset()
+        self._oqp.reset()
+        self.ticks = 0
+
+    def step(self, t, state, ref, obstacles=()):
+        """One control tick; returns a :class:`~quadgen.types.Command` (see module docstring)."""
+        t = float(t)
+        self.ticks += 1
+        if type(state) is State or isinstance(state, State):
+            x, v, R, W = state.x, state.v, state.R, state.Omega
+        else:
+            X = state if (type(state) is np.ndarray and state.dtype == np.float64
+                          and state.flags.c_contiguous) else np.ascontiguousarray(state, dtype=float)
+            if X.shape != (18,):
+                raise ValueError(f"state must be a quadgen.State or a flat (18,) array, got shape {X.shape}")
+            x, v, R, W = X[0:3], X[3:6], X[6:15].reshape(3, 3), X[15:18]
+        if type(obstacles) is np.ndarray:
+            rows = obstacles if (obstacles.dtype == np.float64 and obstacles.flags.c_contiguous) else \
+                np.ascontiguousarray(obstacles, dtype=float)
+            if rows.ndim != 2 or rows.shape[1] != 12:
+                raise ValueError(f"obstacle array must have shape (N, 12), got {rows.shape}")
+        else:
+            rows = obstacle_rows(list(obstacles))
+        try:
+            return self._tick(t, x, v, R, W, ref, rows, {})
+        except ValueError:
+            # the kernels validate finiteness and SO(3) membership; diagnose here (slow path)
+            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v)) and np.all(np.isfinite(R))
+                    and np.all(np.isfinite(W))):
+                return self._invalid("non-finite state")
+            err = float(np.abs(R.T @ R - _I3).max())
+            det = float(np.linalg.det(R))
+            if err <= 1e-6 and det > 0.0:
+                raise  # not the state: bad obstacle data or reference
+            if err > self.R_project_tol or det <= 0.0:
+                return self._invalid(f"R is not a rotation (max|RᵀR − I| = {err:.3g}, det R = {det:.3g})")
+            return self._tick(t, x, v, _project_so3(R), W, ref, rows, {"R_projected": err})
+
+    def _tick(self, t, x, v, R, W, ref, rows, info):
+        m, g = self.m, self.g
+        mg = m * g
+        # ---------------- position level
+        pc = self._k_pos(x, v, ref.x, ref.v, ref.a, m=m, k1=self.k1, eps1=self.eps1)
+        f_star, pos_active, pos_feasible = self._pos_qp.solve(pc.V, pc.LfV, pc.LgV, ref.a)
+        fx, fy, fz = f_star.tolist()
+        Tx, Ty, Tz, limited = thrust_vector_limit(fx, fy, fz + mg, m, g, self._tan_tilt)
+        Tn2 = Tx * Tx + Ty * Ty + Tz * Tz
+        if Tn2 < 1e-18:  # only without a tilt limit: no thrust direction, keep upright
+            Tx, Ty, Tz, Tn2, limited = 0.0, 0.0, 1e-9, 1e-18, True
+        yaw = ref.yaw
+        p = Tx * math.cos(yaw) + Ty * math.sin(yaw)
+        if Tn2 - p * p < 1e-12 * Tn2:  # b3c ∥ b1d (tilt 90° toward the heading): turn b1d by 90°
+            yaw += 0.5 * math.pi
+        if limited:
+            f_star = np.array([Tx, Ty, Tz - mg])
+        ac = self._k_cmd(f_star, yaw, m=m, g=g)
+        F_c, R_c = ac.F_c, ac.R_c
+        Wc, Wcd = self._rate.update(t, R_c, ref)
+        # ---------------- attitude CLF (validates R, Ω)
+        at = self._k_att(R, W, R_c, Wc, Wcd, **self._att_kw)
+        LgV = at.LgV
+        clf_rhs = -(at.LfV + self.eta2 * at.V)
+        # ---------------- barriers
+        n_in = rows.shape[0]
+        kept = None
+        if n_in:
+            sig, clamped = sigma_rows(self._barrier, rows[:, 9])
+            cb = self._k_cbf(x, v, R, W, rows, sig, m=m, J=self.J, g=g, beta=self.beta, gamma=self.gamma)
+            h, G1, G2, G3, cb_g = cb.h, cb.Gamma1, cb.Gamma2, cb.Gamma3, cb.g_hat
+            rk = rows
+            if n_in > self.N_max:
+                kept = np.argpartition(h, self.N_max - 1)[:self.N_max]
+                kept.sort()
+                h, G1, G2, G3, rk = h[kept], G1[kept], G2[kept], G3[kept], rows[kept]
+                cb_g, clamped = cb_g[kept], clamped[kept]
+            hp = h * h * h if self._cube else np.sign(h) * np.abs(h) ** self.power
+            rhs = -(G3 + self.gamma_B * hp)
+            k = h.shape[0]
+            if clamped.any():
+                info["sigma_clamped"] = np.flatnonzero(clamped)
+        else:
+            k = 0
+            h = G1 = G3 = rhs = hp = _EMPTY
+            G2 = _EMPTY3
+        info["dropped"] = n_in - k
+        # ---------------- orientation QP
+        t0 = _perf()
+        u, qstat, iters = self._oqp.solve(F_c, LgV, clf_rhs, G1, G2, rhs, k)
+        solve_time = _perf() - t0
+        status = "optimal"
+        F = self._oqp.Fs * float(u[0])
+        if F == F and math.isfinite(F) and math.isfinite(float(u[1] + u[2] + u[3] + u[4])):
+            F = 0.0 if F < 0.0 else (self.F_max if F > self.F_max else F)
+            Mmax = self.M_max
+            M = np.minimum(np.maximum(Mmax * u[1:4], -Mmax), Mmax)
+            delta = self._oqp.ds * float(u[4])
+            if qstat not in _SOLVED:
+                status = "fallback"
+                info["fallback_reason"] = "solver"
+        else:
+            status = "fallback"
+            info["fallback_reason"] = "solver"
+            F, M = self._tracking_only(F_c, at)
+            delta = None
+        # ---------------- verify rows in physical units
+        if k:
+            row = G1 * F + G2 @ M - rhs
+            slack = -row
+            if float(slack.max()) > ROW_TOL:
+                if status == "optimal":
+                    status = "relaxed"
+                slack[slack <= ROW_TOL] = 0.0
+            else:
+                slack[:] = 0.0
+            if float(cb_g.min()) < 0.0:  # touching ⇒ ĝ < 0 (by (8)); check only then
+                d = x - rk[:, 0:3]
+                touching = np.flatnonzero(np.einsum("ij,ij->i", d, d) <= rk[:, 9])
+            else:
+                touching = _EMPTY_I
+            hneg = np.flatnonzero(h < 0.0) if float(h.min()) < 0.0 else _EMPTY_I
+        else:
+            slack = row = _EMPTY
+            touching = hneg = _EMPTY_I
+        V_R_dot = at.LfV + float(LgV @ M)
+        if delta is None:
+            delta = max(V_R_dot + self.eta2 * at.V, 0.0)
+        info.update(
+            F_c=F_c, R_c=R_c, Omega_c=Wc, Omega_c_dot=Wcd, f_star=f_star, tilt_limited=limited,
+            position_constraint_active=pos_active, position_feasible=pos_feasible,
+            V_x=pc.V, V_R=at.V, V_R_dot=V_R_dot, delta=delta, e_R=at.e_R, e_Omega=at.e_Omega,
+            h=h, rows=row, slack=slack, kept=(np.arange(k) if kept is None else kept),
+            touching=touching, h_negative=hneg, n_obstacles=n_in,
+            iterations=iters, solve_time=solve_time, solver_status=qstat,
+        )
+        return Command(F=F, M=M, status=status, info=info)
+
+    # ------------------------------------------------------------------ helpers
+    def _tracking_only(self, F_c, at):
+        """Analytic solution of the orientation QP without CBF rows, clipped to the bounds."""
+        lg = at.LgV
+        c = at.LfV + self.eta2 * at.V
+        n2 = float(lg @ lg)
+        if c > 0.0 and n2 > 0.0:
+            M = -(self._lambda2 * c / (1.0 + self._lambda2 * n2)) * lg
+        else:
+            M = np.zeros(3)
+        M = np.nan_to_num(M, nan=0.0, posinf=0.0, neginf=0.0)
+        return min(max(float(F_c), 0.0), self.F_max), np.clip(M, -self.M_max, self.M_max)
+
+    def _invalid(self, why):
+        info = dict(fallback_reason="invalid_state", error=why, h=np.zeros(0), slack=np.zeros(0),
+                    kept=np.zeros(0, dtype=int), dropped=0, iterations=0, solve_time=0.0)
+        return Command(F=self._hover, M=np.zeros(3), status="fallback", info=info)
