@@ -71,8 +71,9 @@ def main(argv=None):
                   f"{over:>14.3f} {1e6 * wall / steps:>8.1f}")
             if name == "static" and seed == sc.seed and wall > TARGET_STATIC_S:
                 ok = False  # the target is the scenario as shipped (its default seed)
-    print(f"target: the 15 s static run (seed {scn.load('static').seed}) ≤ {TARGET_STATIC_S} s wall -> "
-          f"{'met' if ok else 'NOT met'}")
+    seed0 = scn.load("static").seed
+    verdict = ("met" if ok else "NOT met") if seed0 in args.seeds else "not measured (add its seed)"
+    print(f"target: the 15 s static run (seed {seed0}) ≤ {TARGET_STATIC_S} s wall -> {verdict}")
     if args.profile:
         pr = cProfile.Profile()
         sc = scn.load("static")
