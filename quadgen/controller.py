@@ -64,7 +64,7 @@ import numpy as np
 
 from . import kernels
 from .attitude_reference import CommandRate
-from .orientation_qp import OrientationQP
+from .orientation_qp import OrientationQP, clf_box_solution
 from .params import Params, sigma_rows
 from .position_qp import make_position_qp, thrust_vector_limit
 from .types import Command, State, obstacle_rows
@@ -126,6 +126,17 @@ class SequentialController:
         self._lambda2 = float(att.lambda2)
         self._pos_qp = make_position_qp(params)
         self._oqp = OrientationQP(params)
+        self._Fs = self._oqp.Fs
+        self._Fs2 = self._Fs * self._Fs
+        self._Ms2 = self.M_max * self.M_max
+        self._sig_scaled = bar.sigma_rule == "scaled"
+        self._sig_c1 = bar.kappa * (bar.beta - 1.0) * 2.0 / math.pi
+        self._sig_a2_radius = bar.a2_scaling == "radius"
+        self._sig_a2 = float(bar.a2)
+        self._sig_a3 = float(bar.a3)
+        self._backoff = float(sol.backoff)
+        self._shortcut = bool(sol.inactive_shortcut)
+        self._zero_dual = True
         self._rate = CommandRate(att.omega_c, att.omega_c_tau, g=self.g)
         self._hover = min(self.m * self.g, self.F_max)
         self.reset()
@@ -135,6 +146,7 @@ class SequentialController:
         """Forget all history: Ω_c filter, OSQP warm start, tick counter."""
         self._rate.reset()
         self._oqp.reset()
+        self._stale = False
         self.ticks = 0
 
     def step(self, t, state, ref, obstacles=()):
@@ -199,7 +211,18 @@ class SequentialController:
         n_in = rows.shape[0]
         kept = None
         if n_in:
-            sig, clamped = sigma_rows(self._barrier, rows[:, 9])
+            b = rows[:, 9]
+            if self._sig_scaled:
+                sig = np.empty((n_in, 3))
+                np.multiply(b, self._sig_c1, out=sig[:, 0])
+                if self._sig_a2_radius:
+                    np.divide(self._sig_a2, np.sqrt(b), out=sig[:, 1])
+                else:
+                    sig[:, 1] = self._sig_a2
+                sig[:, 2] = self._sig_a3
+                clamped = None
+            else:
+                sig, clamped = sigma_rows(self._barrier, b)
             cb = self._k_cbf(x, v, R, W, rows, sig, m=m, J=self.J, g=g, beta=self.beta, gamma=self.gamma)
             h, G1, G2, G3, cb_g = cb.h, cb.Gamma1, cb.Gamma2, cb.Gamma3, cb.g_hat
             rk = rows
@@ -207,11 +230,13 @@ class SequentialController:
                 kept = np.argpartition(h, self.N_max - 1)[:self.N_max]
                 kept.sort()
                 h, G1, G2, G3, rk = h[kept], G1[kept], G2[kept], G3[kept], rows[kept]
-                cb_g, clamped = cb_g[kept], clamped[kept]
+                cb_g = cb_g[kept]
+                if clamped is not None:
+                    clamped = clamped[kept]
             hp = h * h * h if self._cube else np.sign(h) * np.abs(h) ** self.power
             rhs = -(G3 + self.gamma_B * hp)
             k = h.shape[0]
-            if clamped.any():
+            if clamped is not None and clamped.any():
                 info["sigma_clamped"] = np.flatnonzero(clamped)
         else:
             k = 0
@@ -220,26 +245,49 @@ class SequentialController:
         info["dropped"] = n_in - k
         # ---------------- orientation QP
         t0 = _perf()
-        u, qstat, iters = self._oqp.solve(F_c, LgV, clf_rhs, G1, G2, rhs, k)
-        solve_time = _perf() - t0
+        F0 = 0.0 if F_c < 0.0 else (self.F_max if F_c > self.F_max else F_c)
+        M0, d0 = clf_box_solution(-clf_rhs, LgV, self.M_max, self._lambda2)
+        use_qp = True
+        row = None
+        if k:
+            row = G1 * F0 + G2 @ M0 - rhs  # CBF rows at the CBF-free optimum
+        if self._shortcut:
+            # the CBF-free optimum is the QP's unique optimum when it already satisfies every
+            # CBF row (with the QP's own margin): then OSQP would only reproduce it
+            if k == 0:
+                use_qp = False
+            else:
+                rn = np.sqrt(G1 * G1 * self._Fs2 + (G2 * G2) @ self._Ms2)
+                use_qp = bool((row < self._backoff * rn).any())
         status = "optimal"
-        F = self._oqp.Fs * float(u[0])
-        if F == F and math.isfinite(F) and math.isfinite(float(u[1] + u[2] + u[3] + u[4])):
-            F = 0.0 if F < 0.0 else (self.F_max if F > self.F_max else F)
-            Mmax = self.M_max
-            M = np.minimum(np.maximum(Mmax * u[1:4], -Mmax), Mmax)
-            delta = self._oqp.ds * float(u[4])
-            if qstat not in _SOLVED:
+        if use_qp:
+            if self._stale:  # the last tick skipped OSQP: start from this tick's CBF-free optimum
+                self._oqp.warm_start_at(F0, M0, d0, self._zero_dual)
+                self._stale = False
+            u, qstat, iters = self._oqp.solve(F_c, LgV, clf_rhs, G1, G2, rhs, k)
+            if self._oqp.certified_infeasible:
+                info["infeasible"] = True  # the hard CBF rows have no solution within the bounds
+            F = self._Fs * float(u[0])
+            if F == F and math.isfinite(F) and math.isfinite(float(u[1] + u[2] + u[3] + u[4])):
+                F = 0.0 if F < 0.0 else (self.F_max if F > self.F_max else F)
+                Mmax = self.M_max
+                M = np.minimum(np.maximum(Mmax * u[1:4], -Mmax), Mmax)
+                delta = self._oqp.ds * float(u[4])
+                if qstat not in _SOLVED:
+                    status = "fallback"
+                    info["fallback_reason"] = "solver"
+            else:  # no usable point: the tracking-only command
                 status = "fallback"
                 info["fallback_reason"] = "solver"
+                F, M, delta = F0, M0, d0
         else:
-            status = "fallback"
-            info["fallback_reason"] = "solver"
-            F, M = self._tracking_only(F_c, at)
-            delta = None
+            F, M, delta, qstat, iters = F0, M0, d0, "closed_form", 0
+            self._stale = True
+        solve_time = _perf() - t0
         # ---------------- verify rows in physical units
         if k:
-            row = G1 * F + G2 @ M - rhs
+            if use_qp:
+                row = G1 * F + G2 @ M - rhs
             slack = -row
             if float(slack.max()) > ROW_TOL:
                 if status == "optimal":
@@ -257,8 +305,6 @@ class SequentialController:
             slack = row = _EMPTY
             touching = hneg = _EMPTY_I
         V_R_dot = at.LfV + float(LgV @ M)
-        if delta is None:
-            delta = max(V_R_dot + self.eta2 * at.V, 0.0)
         info.update(
             F_c=F_c, R_c=R_c, Omega_c=Wc, Omega_c_dot=Wcd, f_star=f_star, tilt_limited=limited,
             position_constraint_active=pos_active, position_feasible=pos_feasible,
@@ -270,18 +316,6 @@ class SequentialController:
         return Command(F=F, M=M, status=status, info=info)
 
     # ------------------------------------------------------------------ helpers
-    def _tracking_only(self, F_c, at):
-        """Analytic solution of the orientation QP without CBF rows, clipped to the bounds."""
-        lg = at.LgV
-        c = at.LfV + self.eta2 * at.V
-        n2 = float(lg @ lg)
-        if c > 0.0 and n2 > 0.0:
-            M = -(self._lambda2 * c / (1.0 + self._lambda2 * n2)) * lg
-        else:
-            M = np.zeros(3)
-        M = np.nan_to_num(M, nan=0.0, posinf=0.0, neginf=0.0)
-        return min(max(float(F_c), 0.0), self.F_max), np.clip(M, -self.M_max, self.M_max)
-
     def _invalid(self, why):
         info = dict(fallback_reason="invalid_state", error=why, h=np.zeros(0), slack=np.zeros(0),
                     kept=np.zeros(0, dtype=int), dropped=0, iterations=0, solve_time=0.0)

@@ -36,7 +36,7 @@ import sys
 
 import numpy as np
 
-__all__ = ["OrientationQP", "silence_c_stdout"]
+__all__ = ["OrientationQP", "silence_c_stdout", "clf_box_solution"]
 
 OSQP_INF = 1e30
 _SOLVED = ("solved", "solved inaccurate")
@@ -62,6 +62,48 @@ def silence_c_stdout():
         os.close(saved)
 
 
+def clf_box_solution(c, g, M_max, lambda2):
+    """Exact solution of the orientation QP without CBF rows, torque part::
+
+        min ½‖M‖² + ½ λ2 δ²   s.t.  g·M + c ≤ δ,  |M_i| ≤ M_max,i
+
+    (c = LfV + η2 V, g = LgV). With δ = max(0, c + g·M) eliminated, the KKT conditions give
+    M(μ) = clip(−μ g, ±M_max) with μ = λ2 (c + g·M(μ)) ≥ 0: a monotone piecewise-linear
+    equation in μ, solved segment by segment between the saturation breakpoints M_max,i/|g_i|.
+    Returns (M (3,) array, δ). The thrust part is separable: F = clip(F_c, 0, F_max).
+    """
+    if not c > 0.0:
+        return np.zeros(3), 0.0
+    g0, g1, g2 = g.tolist()
+    m0, m1, m2 = M_max.tolist()
+    a0, a1, a2 = abs(g0), abs(g1), abs(g2)
+    S2 = a0 * a0 + a1 * a1 + a2 * a2            # Σ g_i² over unsaturated axes
+    mu = lambda2 * c / (1.0 + lambda2 * S2)
+    if mu * a0 <= m0 and mu * a1 <= m1 and mu * a2 <= m2:  # no axis saturates (the common case)
+        M0, M1, M2 = -mu * g0, -mu * g1, -mu * g2
+    else:
+        # walk the segments between the breakpoints μ_i = M_max,i/|g_i| in increasing order
+        bps = sorted((m / a if a > 0.0 else math.inf, a, m) for a, m in ((a0, m0), (a1, m1), (a2, m2)))
+        sat = 0.0                                # Σ |g_i| M_max,i over saturated axes
+        lo = 0.0
+        for hi, a, m in bps:
+            mu = lambda2 * (c - sat) / (1.0 + lambda2 * S2)
+            if mu <= hi:
+                break
+            S2 -= a * a
+            sat += a * m
+            lo = hi
+        else:
+            mu = lo  # every axis saturated
+        if mu < lo:
+            mu = lo
+        M0 = min(max(-mu * g0, -m0), m0)
+        M1 = min(max(-mu * g1, -m1), m1)
+        M2 = min(max(-mu * g2, -m2), m2)
+    delta = c + g0 * M0 + g1 * M1 + g2 * M2
+    return np.array([M0, M1, M2]), (delta if delta > 0.0 else 0.0)
+
+
 class OrientationQP:
     """The orientation QP of one controller (see the module docstring)."""
 
@@ -80,12 +122,13 @@ class OrientationQP:
         self.ds = float(Mmax[0] / np.sqrt(att.lambda2))
         self.F_max = float(veh.F_max)
         self.rho1 = float(sol.slack_linear)
-        self.rho1_max = float(sol.slack_linear_max)
-        self.rho_factor = 10.0
         self.slack_tol = 10.0 * float(sol.eps_abs)
         self.rho2 = float(sol.slack_quadratic)
         self.backoff = float(sol.backoff)
         self.reach = float(np.sqrt((self.F_max / self.Fs) ** 2 + 3.0) + 1.0)
+        self._Fbox = self.F_max / self.Fs
+        self.certified_infeasible = False
+        self.hard_resolved = False
 
         # ---- P (diagonal, constant) and q
         Pd = np.empty(n)
@@ -149,6 +192,19 @@ class OrientationQP:
         else:
             self._osqp.warm_start(x=np.zeros(self.n), y=np.zeros(self.m_rows))
 
+    def warm_start_at(self, F, M, delta, zero_dual=False):
+        """Warm start the next solve at the physical point (F, M, δ) with zero slacks (used after
+        ticks that skipped OSQP); the duals are kept unless ``zero_dual``."""
+        x = np.zeros(self.n)
+        x[0] = F / self.Fs
+        x[1:4] = M / self.Ms
+        x[4] = delta / self.ds
+        y = np.zeros(self.m_rows) if zero_dual else None
+        if self._raw is not None:
+            self._raw.warm_start(x, y)
+        else:
+            self._osqp.warm_start(x=x, y=y)
+
     def solve(self, F_c, clf_LgV, clf_rhs, G1, G2, rhs, k):
         """Solve with the first ``k`` CBF rows active.
 
@@ -202,29 +258,57 @@ class OrientationQP:
             x = res.x
         iters = info.iter
         status = info.status
-        # exact penalty: a slack in use at price ρ1 may only mean ρ1 is below the row's multiplier;
-        # raise the price (a q update, no refactorisation) until the slack vanishes or ρ1_max
+        self.certified_infeasible = False
+        self.hard_resolved = False
+        # exact penalty: a slack in use at price ρ1 means either that the hard rows are infeasible
+        # or that some multiplier exceeds ρ1. The first is settled by a Farkas certificate from the
+        # duals; otherwise the hard problem itself is solved on the same workspace (slacks pinned
+        # to zero and their price removed: vector updates only). If that is infeasible, the
+        # penalised solution stands.
         if k and status in _SOLVED and float(x[5:5 + k].max()) > self.slack_tol:
-            rho = self.rho1
-            while rho < self.rho1_max:
-                rho = min(rho * self.rho_factor, self.rho1_max)
-                q[5:5 + k] = rho
+            y = raw.solution.y if raw is not None else res.y
+            if self._farkas(k, y):
+                self.certified_infeasible = True
+            else:
+                x_pen, st_pen = np.array(x), status
+                xs = slice(N + 5, N + 5 + k)
+                uu[xs] = 0.0
+                q[5:5 + k] = 0.0
                 if raw is not None:
-                    raw.update_data_vec(q, None, None)
+                    raw.update_data_vec(q, None, uu)
                     raw.solve()
                     info = raw.info
                     x = raw.solution.x
                 else:
-                    self._osqp.update(q=q)
+                    self._osqp.update(q=q, u=uu)
                     res = self._osqp.solve(raise_error=False)
                     info = res.info
                     x = res.x
                 iters += info.iter
-                status = info.status
-                if status not in _SOLVED or float(x[5:5 + k].max()) <= self.slack_tol:
-                    break
-            q[5:5 + k] = self.rho1
+                uu[xs] = OSQP_INF
+                q[5:5 + k] = self.rho1
+                if info.status in _SOLVED and np.all(np.isfinite(x)):
+                    status = info.status
+                    self.hard_resolved = True
+                else:  # the hard problem is infeasible (or did not converge): keep the penalised point
+                    x, status = x_pen, st_pen
+                    self.certified_infeasible = info.status in ("primal infeasible", "primal infeasible inaccurate")
         return x, status, iters
+
+    def _farkas(self, k, y):
+        """True when the CBF duals prove {rows ≥ rhs, box} empty: with λ = max(−y_cbf, 0),
+        max over the (F̃, M̃) box of (Σ λ_j a_j)·u < Σ λ_j rhs_j (rhs without the backoff)."""
+        lam = -np.asarray(y[1:1 + k])
+        np.maximum(lam, 0.0, out=lam)
+        top = float(lam.max()) if k else 0.0
+        if not top > 0.0:
+            return False
+        lam /= top
+        w0 = float(lam @ self.Ax[0:k])
+        wM = self._Mblk[:, 1:1 + k] @ lam
+        box = (w0 * self._Fbox if w0 > 0.0 else 0.0) + float(np.abs(wM).sum())
+        need = float(lam @ self.l[1:1 + k]) - self.backoff * float(lam.sum())
+        return box < need - 1e-9 * (1.0 + abs(need))
 
     def to_physical(self, u):
         """(F, M (3,), δ) of a scaled solution (not clipped)."""

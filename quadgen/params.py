@@ -217,7 +217,7 @@ class AttitudeGains(_Section):
     eps2: float = 0.02
     eta2: float = 25.0
     lambda1: float = 1.0e-3
-    lambda2: float = 1.0e4
+    lambda2: float = 1.0e2
     omega_c: str = "difference"
     omega_c_tau: float = 0.02
 
@@ -288,23 +288,27 @@ class Solver(_Section):
     ``max_obstacles``: rows reserved for CBF constraints (more sensed obstacles → the most
     critical, smallest ĥ, are kept). ``slack_linear``/``slack_quadratic``: cost ρ1 ξ + ½ ρ2 ξ² of
     each CBF-row slack ξ ≥ 0 (in the QP's normalised units; ρ1 above every multiplier makes the
-    penalty exact). When a solve uses slack, ρ1 is raised ×10 (a vector update, no
-    refactorisation) and the QP re-solved, up to ``slack_linear_max``: the cheap price serves
-    the common feasible ticks, the escalation makes the penalty exact when it matters. ``backoff``: CBF rows are imposed with this margin (normalised units) so the
-    ADMM residual never shows as a violation. ``R_project_tol``: a state R with ‖RᵀR − I‖_max up to
+    penalty exact). When a solve uses slack anyway, either the duals certify that the hard rows
+    are infeasible (Farkas) or the hard problem is re-solved on the same workspace with the
+    slacks pinned to zero (vector updates only): so the slack is zero whenever the hard problem
+    is feasible, whatever the multipliers. ``backoff``: CBF rows are imposed with this margin (normalised units) so the
+    ADMM residual never shows as a violation. ``inactive_shortcut``: when the exact CBF-free
+    optimum (closed form, :func:`quadgen.orientation_qp.clf_box_solution`) already satisfies
+    every CBF row with that margin it is the QP's unique optimum and OSQP is not called
+    (``info['solver_status'] = 'closed_form'``). ``R_project_tol``: a state R with ‖RᵀR − I‖_max up to
     this is projected to SO(3); beyond it the step returns the fallback command.
     """
 
     max_obstacles: int = 12
-    eps_abs: float = 1.0e-5
-    eps_rel: float = 1.0e-5
+    eps_abs: float = 1.0e-4
+    eps_rel: float = 1.0e-4
     max_iter: int = 2000
     polish: bool = True
-    slack_linear: float = 1.0e3
-    slack_linear_max: float = 1.0e5
+    slack_linear: float = 1.0e4
     slack_quadratic: float = 1.0
-    backoff: float = 1.0e-4
+    backoff: float = 1.0e-3
     check_termination: int = 5
+    inactive_shortcut: bool = True
     R_project_tol: float = 1.0e-2
 
     def __post_init__(self):
@@ -319,12 +323,10 @@ class Solver(_Section):
         if isinstance(mi, bool) or not float(mi).is_integer() or int(mi) < 1:
             _fail(t, "max_iter", f"must be an integer >= 1, got {mi!r}")
         object.__setattr__(self, "max_iter", int(mi))
-        if not isinstance(self.polish, bool):
-            _fail(t, "polish", f"must be true or false, got {self.polish!r}")
+        for key in ("polish", "inactive_shortcut"):
+            if not isinstance(getattr(self, key), bool):
+                _fail(t, key, f"must be true or false, got {getattr(self, key)!r}")
         object.__setattr__(self, "slack_linear", _pos(t, "slack_linear", self.slack_linear))
-        object.__setattr__(self, "slack_linear_max", _pos(t, "slack_linear_max", self.slack_linear_max))
-        if self.slack_linear_max < self.slack_linear:
-            _fail(t, "slack_linear_max", f"must be ≥ slack_linear = {self.slack_linear}, got {self.slack_linear_max}")
         object.__setattr__(self, "slack_quadratic", _pos(t, "slack_quadratic", self.slack_quadratic))
         object.__setattr__(self, "backoff", _pos(t, "backoff", self.backoff, strict=False))
         ct = self.check_termination
@@ -336,9 +338,8 @@ class Solver(_Section):
     def to_dict(self):
         return dict(max_obstacles=self.max_obstacles, eps_abs=self.eps_abs, eps_rel=self.eps_rel,
                     max_iter=self.max_iter, polish=self.polish, slack_linear=self.slack_linear,
-                    slack_linear_max=self.slack_linear_max,
                     slack_quadratic=self.slack_quadratic, backoff=self.backoff,
-                    check_termination=self.check_termination,
+                    check_termination=self.check_termination, inactive_shortcut=self.inactive_shortcut,
                     R_project_tol=self.R_project_tol)
 
 
@@ -529,8 +530,9 @@ def sigma_report(params, radii, n_grid=2001):
     if np.any(radii <= 0.0) or not np.all(np.isfinite(radii)):
         raise ParamsError(f"radii must be finite and > 0, got {radii}")
     b = radii ** 2
-    rows, _ = sigma_rows(barrier, b) if barrier.sigma_rule == "scaled" else (
-        np.column_stack([np.full_like(b, barrier.a1), np.full_like(b, barrier.a2), np.full_like(b, barrier.a3)]), None)
+    rows = sigma_rows(barrier, b)[0]
+    if barrier.sigma_rule == "fixed":
+        rows[:, 0] = barrier.a1  # report the rule as configured, before the runtime clamp
     a1, a2, a3 = rows[:, 0], rows[:, 1], rows[:, 2]
     dec = (a1 * a2) > 0.0
     sigma0 = np.abs(a1) * math.pi / 2.0
