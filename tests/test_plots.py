@@ -99,3 +99,25 @@ def _simulate_parser():
     p.set_defaults(_module="quadgen.simulate_cli")
     simulate_cli.add_arguments(p)
     return parser
+
+
+def test_mp4_written_when_ffmpeg_available(tmp_path, monkeypatch, static_run):
+    """The MP4 path (no ffmpeg on CI machines): a stand-in writer records the frames it gets."""
+    from matplotlib import animation
+
+    grabbed = []
+
+    class FakeFFMpeg(animation.PillowWriter):
+        @classmethod
+        def isAvailable(cls):
+            return True
+
+        def grab_frame(self, **kw):
+            grabbed.append(1)
+            super().grab_frame(**kw)
+
+    monkeypatch.setattr(animation, "FFMpegWriter", FakeFFMpeg)
+    files = plots.animate(static_run.log, tmp_path / "a.gif", max_frames=3)
+    assert [f.name for f in files] == ["a.gif", "a.mp4"] and len(grabbed) == 3
+    assert (tmp_path / "a.mp4").stat().st_size > 0
+    assert plots.animate(static_run.log, tmp_path / "b.gif", max_frames=2, mp4=False) == [tmp_path / "b.gif"]
