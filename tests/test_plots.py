@@ -116,6 +116,10 @@ def test_mp4_written_when_ffmpeg_available(tmp_path, monkeypatch, static_run):
             grabbed.append(1)
             super().grab_frame(**kw)
 
+        def finish(self):  # Pillow cannot encode MP4: write a placeholder
+            with open(self.outfile, "wb") as fh:
+                fh.write(b"frames:%d" % len(self._frames))
+
     monkeypatch.setattr(animation, "FFMpegWriter", FakeFFMpeg)
     files = plots.animate(static_run.log, tmp_path / "a.gif", max_frames=3)
     assert [f.name for f in files] == ["a.gif", "a.mp4"] and len(grabbed) == 3
