@@ -17,6 +17,8 @@
                  radius, velocity?}, …]``) or ``"none"``
 ``[plots]``      ``snapshots`` (times of the snapshot panels)
 ``[controller]`` nested overrides passed to ``Params.paper().with_overrides(...)``
+``[faults]``     robustness knobs of :mod:`quadgen.faults` (sensor noise, latency, drops, model
+                 mismatch, actuator lag); absent = no fault
 """
 from __future__ import annotations
 
@@ -121,6 +123,7 @@ class Scenario:
     obstacles: dict = field(default_factory=lambda: {"kind": "none"})
     plots: dict = field(default_factory=dict)
     controller: dict = field(default_factory=dict)
+    faults: dict = field(default_factory=dict)
     source: str = ""
 
     def __post_init__(self):
@@ -131,6 +134,8 @@ class Scenario:
         if self.control_hz <= 0 or self.plant_substeps < 1:
             raise ValueError("[rates] needs control_hz > 0 and plant_substeps >= 1")
         self.trajectory = make_trajectory(self.reference)
+        if self.faults:
+            self.fault_model()  # validate now, with the table's own messages
         kind = self.obstacles.get("kind", "none")
         if kind not in ("static", "shooting", "none", "list"):
             raise ValueError(f"unknown obstacles kind {kind!r}; choose static, shooting, list or none")
@@ -203,6 +208,12 @@ class Scenario:
         f.meta.update(kind="list")
         return f
 
+    def fault_model(self):
+        """The :class:`quadgen.faults.Faults` of the ``[faults]`` table (all off when absent)."""
+        from .faults import Faults
+
+        return Faults.from_dict(self.faults)
+
     def params(self):
         """Controller parameters: ``Params.paper().with_overrides(self.controller)``."""
         from .params import Params
@@ -214,14 +225,14 @@ class Scenario:
         """A copy with top-level fields changed (e.g. ``duration``, ``seed``, ``obstacles``)."""
         d = {k: copy.deepcopy(getattr(self, k)) for k in
              ("name", "duration", "seed", "description", "rates", "reference", "start", "obstacles",
-              "plots", "controller", "source")}
+              "plots", "controller", "faults", "source")}
         d.update(changes)
         return Scenario(**d)
 
     def to_dict(self):
         return {k: copy.deepcopy(getattr(self, k)) for k in
                 ("name", "description", "duration", "seed", "rates", "reference", "start",
-                 "obstacles", "plots", "controller")}
+                 "obstacles", "plots", "controller", "faults")}
 
 
 def _box(b):
@@ -232,7 +243,7 @@ def _box(b):
 
 
 _KEYS = {"name", "description", "duration", "seed", "rates", "reference", "start", "obstacles",
-         "plots", "controller"}
+         "plots", "controller", "faults"}
 
 
 def from_dict(d, source=""):

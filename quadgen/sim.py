@@ -49,8 +49,11 @@ LOG_FIELDS = {
     "status": "(n,) int8: 0 optimal, 1 relaxed, 2 fallback",
     "e_x": "(n+1,) ‖x − x_d‖ [m]", "e_R": "(n,) ‖e_R‖ = ‖½(R_cᵀR − RᵀR_c)^∨‖",
     "att_angle": "(n,) geodesic angle between R and R_c [rad]",
-    "h": "(n, N) ĥ_j of each field obstacle j while it is sensed (and kept by the controller), NaN otherwise",
+    "h": "(n, N) ĥ_j of each field obstacle j while reported to (and kept by) the controller, NaN otherwise",
     "sensed": "(n, N) bool: obstacle j within the sensing range at tick k",
+    "reported": "(n, N) bool, with sensing faults only: obstacle j reported to the controller at tick k",
+    "F_applied": "(n,), with actuator lag only: mean thrust the plant received over the tick",
+    "M_applied": "(n, 3), with actuator lag only: mean moment the plant received over the tick",
     "clearance": "(n,) minimum clearance over the tick's plant steps and all obstacles [m]",
     "x_plant": "(n·substeps+1, 3) vehicle position at every plant step (saved only if substeps > 1)",
     "obs_centers": "(N, 3) obstacle centre at launch", "obs_radii": "(N,)",
@@ -207,9 +210,13 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     field = scenario.make_field(seed) if obstacles is None else obstacles
     field.reset()
     m, J, g = vehicle_of(ctl.params)
+    faults = scenario.fault_model()
 
     n, dt, sub = scenario.n_ticks, scenario.dt, scenario.plant_substeps
-    plant = Plant(m=m, J=J, g=g, dt=dt, substeps=sub)
+    m_true, J_true = faults.true_vehicle(m, J)  # model mismatch: the plant is not the model
+    plant = Plant(m=m_true, J=J_true, g=g, dt=dt, substeps=sub)
+    fsensor = faults.sensor(dt, seed)           # None when sensing is clean
+    lag = faults.actuator(dt, F0=m_true * g)    # None without actuator lag
     traj = scenario.trajectory
     ts = np.arange(n + 1) / scenario.control_hz  # k / f: exact at integer seconds (launch times)
     xd, vd, ad, jd, sd = (np.ascontiguousarray(a) for a in traj.sample(ts))
@@ -238,7 +245,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     no_idx = np.zeros(0, dtype=int)
     dbuf = np.empty((N, 3))
     Rc_log3 = Rc_log.reshape(n, 3, 3)
-    M_list, Rc_list, sensed_ticks, h_ticks = [], [], [], []
+    M_list, Rc_list, sensed_ticks, h_ticks, reported, applied = [], [], [], [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -271,11 +278,18 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
                 sidx, srows = no_idx, no_rows
         else:
             sidx, srows = no_idx, no_rows
+        if fsensor is not None:  # noise, latency, drops: what the controller is told
+            sidx, srows = fsensor(sidx, srows)
+            if len(sidx):
+                reported.append((k, sidx))
         cmd = step(t, _fast_state(X), _fast_reference(xd[k], vd[k], ad[k], jd[k], sd[k], yaw), srows)
         F = cmd.F
         M = cmd.M
         F_log[k] = F
         M_list.append(M)
+        if lag is not None:  # first-order actuator lag: the plant gets the tick's mean input
+            F, M = lag(F, M)
+            applied.append((F, M))
         st_log[k] = status_code.get(cmd.status, 2)
         info = cmd.info
         if info:
@@ -306,6 +320,15 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
         Rc_log3[k] = Rc
     for k, sidx in sensed_ticks:
         sensed_log[k, sidx] = True
+    extra = {}
+    if fsensor is not None:
+        rep = np.zeros((n, N), bool)
+        for k, sidx in reported:
+            rep[k, sidx] = True
+        extra["reported"] = rep
+    if lag is not None:
+        extra["F_applied"] = np.array([a[0] for a in applied], dtype=float).reshape(n)
+        extra["M_applied"] = np.array([a[1] for a in applied], dtype=float).reshape(n, 3)
     for k, sidx, kept, hv in h_ticks:
         hv = np.asarray(hv, dtype=float).reshape(-1)
         if kept is None:
@@ -335,7 +358,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
                clearance=clearance, x_plant=x_plant, obs_centers=field.centers.copy(),
                obs_radii=field.radii.copy(), obs_velocities=field.velocities.copy(),
                obs_t_launch=field.t_launch.copy(), obs_skipped=field.skipped.copy(),
-               sensing_range=np.array(rs), sensed=sensed_log)
+               sensing_range=np.array(rs), sensed=sensed_log, **extra)
     summary = _summary(scenario, seed, log, obs_min, wall, loop_time)
     return SimResult(scenario=scenario, seed=seed, log=log, summary=summary, field=field,
                      params=ctl.params)
@@ -378,6 +401,14 @@ def _finite_or_none(v):
     return v if np.isfinite(v) else None
 
 
+def _active_faults(scenario):
+    """The [faults] entries that differ from 'no fault'."""
+    from .faults import Faults
+
+    clean = Faults().to_dict()
+    return {k: v for k, v in scenario.fault_model().to_dict().items() if v != clean[k]}
+
+
 def _summary(scenario, seed, log, obs_min, wall, loop_time):
     t, e_x, st = log["t"], log["e_x"], log["status"]
     n = len(st)
@@ -409,4 +440,5 @@ def _summary(scenario, seed, log, obs_min, wall, loop_time):
         "control_hz": scenario.control_hz,
         "plant_substeps": scenario.plant_substeps,
         "loop_time_s": float(loop_time),
+        "faults": _active_faults(scenario),
     }

@@ -23,8 +23,9 @@ class StandIn:
 
     params = PARAMS
 
-    def __init__(self, kx=2.0, kv=1.8, kR=0.3, kW=0.06, relax_when_sensed=True):
+    def __init__(self, kx=2.0, kv=1.8, kR=0.3, kW=0.06, relax_when_sensed=True, check_range=True):
         self.k = (kx, kv, kR, kW)
+        self.check_range = check_range
         self.relax = relax_when_sensed
         self.calls = 0
 
@@ -48,7 +49,8 @@ class StandIn:
         rows = np.asarray(obstacles).reshape(-1, 12)
         r = x - rows[:, 0:3]
         d2 = (r * r).sum(1)
-        assert np.all(d2 <= 4.0 + 1e-9), "the simulator passes only sensed obstacles"
+        if self.check_range:
+            assert np.all(d2 <= 4.0 + 1e-9), "the simulator passes only sensed obstacles"
         status = "relaxed" if (self.relax and len(rows)) else "optimal"
         return Command(F=F, M=M, status=status,
                        info=dict(F_c=Fc, R_c=Rc, kept=np.arange(len(rows)), h=d2 - rows[:, 9]))
@@ -112,7 +114,8 @@ def test_summary_keys_and_log(tmp_path):
     assert loaded == json.loads(json.dumps(s))
     with np.load(paths["log"]) as z:
         assert z["X"].shape == (501, 18) and z["F"].shape == (500,) and z["h"].shape == (500, 40)
-        assert set(sim.LOG_FIELDS) - {"x_plant"} <= set(z.files)
+        optional = {"x_plant", "reported", "F_applied", "M_applied"}
+        assert set(sim.LOG_FIELDS) - optional <= set(z.files)
 
 
 def test_seeded_determinism():
@@ -223,3 +226,27 @@ def test_scenario_dict_roundtrip_and_overrides():
     d = scn.load("dynamic").replace(obstacles=dict(scn.load("dynamic").obstacles, per_wave=3, n_waves=2, speed=2.0))
     f = d.make_field(0)
     assert len(f) == 6 and np.all(f.speed == 2.0) and np.array_equal(f.t_launch, [0, 0, 0, 2, 2, 2])
+
+
+def test_faults_table_hooks():
+    """[faults] (quadgen.faults): latency delays detections, lag filters the applied input,
+    mass mismatch changes the plant only; runs stay seeded."""
+    base = scn.load("dynamic").replace(duration=2.5)
+    clean = sim.run(base, seed=3, controller=StandIn())
+    assert clean.summary["faults"] == {} and "reported" not in clean.log
+    f = dict(latency_s=0.05, position_noise_m=0.01, actuator_tau_s=0.02, mass_factor=1.1)
+    a = sim.run(base.replace(faults=f), seed=3, controller=StandIn(check_range=False))
+    b = sim.run(base.replace(faults=f), seed=3, controller=StandIn(check_range=False))
+    assert a.summary["faults"] == f
+    assert np.array_equal(a.log["X"], b.log["X"])
+    rep, sen = a.log["reported"], a.log["sensed"]
+    first_sensed = np.argmax(sen.any(axis=1))
+    first_reported = np.argmax(rep.any(axis=1))
+    assert first_reported - first_sensed >= 50  # 50 ms latency at 1 kHz (drops none)
+    assert np.array_equal(np.isfinite(a.log["h"]), rep)
+    Fa, Fc = a.log["F_applied"], a.log["F"]
+    F0 = 1.1 * M_ * G_  # the lag starts at the true hover thrust
+    assert min(F0, Fc[0]) < Fa[0] < max(F0, Fc[0])
+    assert abs(Fa[-1] - Fc[-1]) < 0.05 and not np.array_equal(Fa, Fc)
+    with pytest.raises(ValueError):
+        base.replace(faults={"mass_factr": 1.1})
