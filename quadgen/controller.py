@@ -212,6 +212,9 @@ class SequentialController:
         kept = None
         if n_in:
             b = rows[:, 9]
+            if not float(b.min()) > 0.0:
+                j = int(np.flatnonzero(~(b > 0.0))[0])
+                raise ValueError(f"obstacle row {j}: radius² (column 9) must be finite and > 0, got {b[j]}")
             if self._sig_scaled:
                 sig = np.empty((n_in, 3))
                 np.multiply(b, self._sig_c1, out=sig[:, 0])

@@ -183,7 +183,17 @@ class OrientationQP:
         self._raw = getattr(self._osqp, "_solver", None)
         if self._raw is None or not hasattr(self._raw, "update_data_mat"):
             self._raw = None  # use the public API only
+        self.max_iter = int(sol.max_iter)
+        self._warm_cap = min(int(sol.warm_max_iter), self.max_iter)
+        if self._raw is not None:
+            self._settings = self._raw.get_settings()
+            self._set_max_iter(self._warm_cap)
         self.reset()
+
+    def _set_max_iter(self, n):
+        if self._settings.max_iter != n:
+            self._settings.max_iter = n
+            self._raw.update_settings(self._settings)
 
     def reset(self):
         """Forget the warm start (next solve starts from zero)."""
@@ -251,13 +261,26 @@ class OrientationQP:
             raw.solve()
             info = raw.info
             x = raw.solution.x
+            iters = info.iter
+            status = info.status
+            if status not in _SOLVED and self._warm_cap < self.max_iter:
+                # a warm start from a very different previous problem can stall ADMM: restart
+                # cold with the full iteration budget
+                raw.warm_start(np.zeros(self.n), np.zeros(self.m_rows))
+                self._set_max_iter(self.max_iter)
+                raw.solve()
+                self._set_max_iter(self._warm_cap)
+                info = raw.info
+                x = raw.solution.x
+                iters += info.iter
+                status = info.status
         else:
             self._osqp.update(q=q, l=l, u=uu, Ax=Ax)
             res = self._osqp.solve(raise_error=False)
             info = res.info
             x = res.x
-        iters = info.iter
-        status = info.status
+            iters = info.iter
+            status = info.status
         self.certified_infeasible = False
         self.hard_resolved = False
         # exact penalty: a slack in use at price ρ1 means either that the hard rows are infeasible
@@ -276,7 +299,9 @@ class OrientationQP:
                 q[5:5 + k] = 0.0
                 if raw is not None:
                     raw.update_data_vec(q, None, uu)
+                    self._set_max_iter(self.max_iter)
                     raw.solve()
+                    self._set_max_iter(self._warm_cap)
                     info = raw.info
                     x = raw.solution.x
                 else:

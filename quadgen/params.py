@@ -286,7 +286,8 @@ class Solver(_Section):
     """OSQP workspace and exact-penalty slack of the orientation QP.
 
     ``max_obstacles``: rows reserved for CBF constraints (more sensed obstacles → the most
-    critical, smallest ĥ, are kept). ``slack_linear``/``slack_quadratic``: cost ρ1 ξ + ½ ρ2 ξ² of
+    critical, smallest ĥ, are kept). A warm-started solve gets ``warm_max_iter`` ADMM
+    iterations; if it has not converged it is restarted cold with ``max_iter``. ``slack_linear``/``slack_quadratic``: cost ρ1 ξ + ½ ρ2 ξ² of
     each CBF-row slack ξ ≥ 0 (in the QP's normalised units; ρ1 above every multiplier makes the
     penalty exact). When a solve uses slack anyway, either the duals certify that the hard rows
     are infeasible (Farkas) or the hard problem is re-solved on the same workspace with the
@@ -303,6 +304,7 @@ class Solver(_Section):
     eps_abs: float = 1.0e-4
     eps_rel: float = 1.0e-4
     max_iter: int = 2000
+    warm_max_iter: int = 500
     polish: bool = True
     slack_linear: float = 1.0e4
     slack_quadratic: float = 1.0
@@ -323,6 +325,10 @@ class Solver(_Section):
         if isinstance(mi, bool) or not float(mi).is_integer() or int(mi) < 1:
             _fail(t, "max_iter", f"must be an integer >= 1, got {mi!r}")
         object.__setattr__(self, "max_iter", int(mi))
+        wi = self.warm_max_iter
+        if isinstance(wi, bool) or not float(wi).is_integer() or int(wi) < 1:
+            _fail(t, "warm_max_iter", f"must be an integer >= 1, got {wi!r}")
+        object.__setattr__(self, "warm_max_iter", int(wi))
         for key in ("polish", "inactive_shortcut"):
             if not isinstance(getattr(self, key), bool):
                 _fail(t, key, f"must be true or false, got {getattr(self, key)!r}")
@@ -337,7 +343,7 @@ class Solver(_Section):
 
     def to_dict(self):
         return dict(max_obstacles=self.max_obstacles, eps_abs=self.eps_abs, eps_rel=self.eps_rel,
-                    max_iter=self.max_iter, polish=self.polish, slack_linear=self.slack_linear,
+                    max_iter=self.max_iter, warm_max_iter=self.warm_max_iter, polish=self.polish, slack_linear=self.slack_linear,
                     slack_quadratic=self.slack_quadratic, backoff=self.backoff,
                     check_termination=self.check_termination, inactive_shortcut=self.inactive_shortcut,
                     R_project_tol=self.R_project_tol)
