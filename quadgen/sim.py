@@ -185,13 +185,17 @@ def make_controller(scenario):
     return SequentialController(scenario.params())
 
 
-def run(scenario, *, seed=None, duration=None, controller=None, progress=False, obstacles=None):
+def run(scenario, *, seed=None, duration=None, controller=None, progress=False, obstacles=None,
+        plant=None):
     """Simulate ``scenario`` (a :class:`quadgen.scenario.Scenario`, a built-in name or a path).
 
     seed / duration override the scenario's; ``controller`` (an object with ``step(t, State,
     Reference, rows)`` and a ``params`` attribute) defaults to ``SequentialController`` with the
     scenario's parameters; ``obstacles`` (an ObstacleField) overrides the scenario's field;
-    ``progress`` shows a tqdm bar. Returns a :class:`SimResult`.
+    ``progress`` shows a tqdm bar. ``plant``: None for :class:`quadgen.dynamics.Plant`, or a
+    factory called as ``plant(m=, J=, g=, dt=, substeps=)`` (e.g. ``functools.partial(
+    quadgen.rotorpy_plant.RotorPyPlant, drag=True)``) returning an object with
+    ``advance(X, F, M, positions)`` like Plant's. Returns a :class:`SimResult`.
 
     The log keeps references to ``cmd.M``, ``cmd.info['R_c']`` and ``cmd.info['h']`` until the
     end of the run (scattered into arrays afterwards): a controller must return fresh arrays,
@@ -214,7 +218,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
 
     n, dt, sub = scenario.n_ticks, scenario.dt, scenario.plant_substeps
     m_true, J_true = faults.true_vehicle(m, J)  # model mismatch: the plant is not the model
-    plant = Plant(m=m_true, J=J_true, g=g, dt=dt, substeps=sub)
+    plant = (Plant if plant is None else plant)(m=m_true, J=J_true, g=g, dt=dt, substeps=sub)
     fsensor = faults.sensor(dt, seed)           # None when sensing is clean
     lag = faults.actuator(dt, F0=m_true * g)    # None without actuator lag
     traj = scenario.trajectory

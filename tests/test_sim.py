@@ -250,3 +250,26 @@ def test_faults_table_hooks():
     assert abs(Fa[-1] - Fc[-1]) < 0.05 and not np.array_equal(Fa, Fc)
     with pytest.raises(ValueError):
         base.replace(faults={"mass_factr": 1.1})
+
+
+def test_external_plant_factory():
+    """run(plant=factory): the factory gets the true vehicle and the rates; the loop uses it."""
+    from quadgen.dynamics import Plant
+
+    made = {}
+
+    class Counting(Plant):
+        def __init__(self, **kw):
+            made.update(kw)
+            super().__init__(**kw)
+            self.calls = 0
+
+        def advance(self, X, F, M, positions=None):
+            self.calls += 1
+            return super().advance(X, F, M, positions)
+
+    s = _short("static", 0.2, faults={"mass_factor": 1.2}, rates={"control_hz": 500.0, "plant_substeps": 2})
+    a = sim.run(s, controller=StandIn(), plant=Counting)
+    b = sim.run(s, controller=StandIn())
+    assert made["m"] == pytest.approx(1.2 * M_) and made["dt"] == 1 / 500 and made["substeps"] == 2
+    assert np.array_equal(a.log["X"], b.log["X"])
