@@ -275,16 +275,15 @@ class SequentialController:
                 F = 0.0 if F < 0.0 else (self.F_max if F > self.F_max else F)
                 Mmax = self.M_max
                 M = np.minimum(np.maximum(Mmax * u[1:4], -Mmax), Mmax)
-                delta = self._oqp.ds * float(u[4])
                 if qstat not in _SOLVED:
                     status = "fallback"
                     info["fallback_reason"] = "solver"
             else:  # no usable point: the tracking-only command
                 status = "fallback"
                 info["fallback_reason"] = "solver"
-                F, M, delta = F0, M0, d0
+                F, M = F0, M0
         else:
-            F, M, delta, qstat, iters = F0, M0, d0, "closed_form", 0
+            F, M, qstat, iters = F0, M0, "closed_form", 0
             self._stale = True
         solve_time = _perf() - t0
         # ---------------- verify rows in physical units
@@ -308,6 +307,11 @@ class SequentialController:
             slack = row = _EMPTY
             touching = hneg = _EMPTY_I
         V_R_dot = at.LfV + float(LgV @ M)
+        # δ of the returned command: the CLF relaxation it actually needs (the QP's own δ equals
+        # this at its optimum, up to the solver tolerance)
+        delta = V_R_dot + self.eta2 * at.V
+        if delta < 0.0:
+            delta = 0.0
         info.update(
             F_c=F_c, R_c=R_c, Omega_c=Wc, Omega_c_dot=Wcd, f_star=f_star, tilt_limited=limited,
             position_constraint_active=pos_active, position_feasible=pos_feasible,

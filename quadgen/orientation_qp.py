@@ -122,6 +122,7 @@ class OrientationQP:
         self.ds = float(Mmax[0] / np.sqrt(att.lambda2))
         self.F_max = float(veh.F_max)
         self.rho1 = float(sol.slack_linear)
+        self.rho_infeasible = float(sol.slack_linear_infeasible)
         self.slack_tol = 10.0 * float(sol.eps_abs)
         self.rho2 = float(sol.slack_quadratic)
         self.backoff = float(sol.backoff)
@@ -318,6 +319,31 @@ class OrientationQP:
                 else:  # the hard problem is infeasible (or did not converge): keep the penalised point
                     x, status = x_pen, st_pen
                     self.certified_infeasible = info.status in ("primal infeasible", "primal infeasible inaccurate")
+                    if raw is not None:
+                        raw.warm_start(x_pen, None)
+            if not self.hard_resolved and self.rho_infeasible > self.rho1:
+                # no solution satisfies every CBF row: minimise the violation first (safety before
+                # tracking) by re-solving at the higher price ρ1,infeasible, from the penalised point
+                x_pen, st_pen = np.array(x), status
+                q[5:5 + k] = self.rho_infeasible
+                if raw is not None:
+                    raw.update_data_vec(q, None, None)
+                    self._set_max_iter(self.max_iter)
+                    raw.solve()
+                    self._set_max_iter(self._warm_cap)
+                    info = raw.info
+                    x = raw.solution.x
+                else:
+                    self._osqp.update(q=q)
+                    res = self._osqp.solve(raise_error=False)
+                    info = res.info
+                    x = res.x
+                iters += info.iter
+                q[5:5 + k] = self.rho1
+                if info.status in _SOLVED and np.all(np.isfinite(x)):
+                    status = info.status
+                else:
+                    x, status = x_pen, st_pen
         return x, status, iters
 
     def _farkas(self, k, y):

@@ -292,7 +292,8 @@ class Solver(_Section):
     penalty exact). When a solve uses slack anyway, either the duals certify that the hard rows
     are infeasible (Farkas) or the hard problem is re-solved on the same workspace with the
     slacks pinned to zero (vector updates only): so the slack is zero whenever the hard problem
-    is feasible, whatever the multipliers. ``backoff``: CBF rows are imposed with this margin (normalised units) so the
+    is feasible, whatever the multipliers. When it is infeasible, the QP is re-solved with the
+    price ``slack_linear_infeasible`` so that the violation is minimised before tracking. ``backoff``: CBF rows are imposed with this margin (normalised units) so the
     ADMM residual never shows as a violation. ``inactive_shortcut``: when the exact CBF-free
     optimum (closed form, :func:`quadgen.orientation_qp.clf_box_solution`) already satisfies
     every CBF row with that margin it is the QP's unique optimum and OSQP is not called
@@ -306,7 +307,8 @@ class Solver(_Section):
     max_iter: int = 2000
     warm_max_iter: int = 500
     polish: bool = True
-    slack_linear: float = 1.0e4
+    slack_linear: float = 1.0e2
+    slack_linear_infeasible: float = 1.0e4
     slack_quadratic: float = 1.0
     backoff: float = 1.0e-3
     check_termination: int = 5
@@ -333,6 +335,8 @@ class Solver(_Section):
             if not isinstance(getattr(self, key), bool):
                 _fail(t, key, f"must be true or false, got {getattr(self, key)!r}")
         object.__setattr__(self, "slack_linear", _pos(t, "slack_linear", self.slack_linear))
+        object.__setattr__(self, "slack_linear_infeasible",
+                           _pos(t, "slack_linear_infeasible", self.slack_linear_infeasible))
         object.__setattr__(self, "slack_quadratic", _pos(t, "slack_quadratic", self.slack_quadratic))
         object.__setattr__(self, "backoff", _pos(t, "backoff", self.backoff, strict=False))
         ct = self.check_termination
@@ -344,6 +348,7 @@ class Solver(_Section):
     def to_dict(self):
         return dict(max_obstacles=self.max_obstacles, eps_abs=self.eps_abs, eps_rel=self.eps_rel,
                     max_iter=self.max_iter, warm_max_iter=self.warm_max_iter, polish=self.polish, slack_linear=self.slack_linear,
+                    slack_linear_infeasible=self.slack_linear_infeasible,
                     slack_quadratic=self.slack_quadratic, backoff=self.backoff,
                     check_termination=self.check_termination, inactive_shortcut=self.inactive_shortcut,
                     R_project_tol=self.R_project_tol)

@@ -129,7 +129,7 @@ def test_negative_h_on_first_detection_pushes_back():
     ctl = SequentialController(p)
     X = State(x=[0, 0, 1.5], v=[0, 1.5, 0], R=np.eye(3), Omega=np.zeros(3)).flat()
     obs = np.array([[0, 1.6, 1.5, 0, 0, 0, 0, 0, 0, 0.36, 0, 0]])  # r = 0.6, surface 1.0 m ahead
-    ref = Reference(x=[0, 3.0, 1.5], v=[0, 1.5, 0], a=[0, 0, 0])
+    ref = Reference(x=[0, 0.0, 1.5], v=[0, 0.0, 0], a=[0, 0, 0])  # brake back to the start
     cmd = ctl.step(0.0, X, ref, obs)
     assert cmd.info["h"][0] < 0 and cmd.info["h_negative"].tolist() == [0]
     hs, clear = [cmd.info["h"][0]], []

@@ -194,12 +194,13 @@ def test_cbf_rows_hold_when_optimal(random_results):
 
 
 def test_clf_row_holds(random_results):
+    """δ reported is the relaxation the returned torque needs: V_R' + η2 V_R ≤ δ, δ ≥ 0."""
     p, _, out = random_results
     eta2 = p.attitude.eta2
     for _, _, _, cmd in out:
         i = cmd.info
-        scale = abs(i["V_R_dot"]) + eta2 * i["V_R"] + 1e-9
-        assert i["V_R_dot"] + eta2 * i["V_R"] <= i["delta"] + 1e-4 * scale
+        assert i["delta"] >= 0.0
+        assert i["V_R_dot"] + eta2 * i["V_R"] <= i["delta"] + 1e-12 * (1 + i["delta"])
 
 
 def test_slack_zero_iff_hard_problem_feasible(random_results):
