@@ -438,6 +438,9 @@ def _summary(scenario, seed, log, obs_min, wall, loop_time):
         # extras
         "tracking_rms_after_3s_m": float(np.sqrt(np.mean(e_x[after3] ** 2))) if after3.any() else None,
         "min_clearance_time_s": float(t[k_min]) if k_min is not None else None,
+        "min_altitude_m": float(np.min(log["X"][:, 2])),  # no ground in the model: watch this
+        "max_speed_mps": float(np.max(np.linalg.norm(log["X"][:, 3:6], axis=1))),
+        "max_thrust_N": float(np.max(log["F"])) if n else None,
         "obstacles": int(len(obs_min)),
         "obstacles_sensed_max": int(sensed.max()) if n else 0,
         "obstacle_min_clearance_m": [_finite_or_none(v) for v in obs_min],

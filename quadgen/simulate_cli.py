@@ -44,6 +44,8 @@ def format_summary(s, out_dir=None, files=()):
          + (f"   (after 3 s: {s['tracking_rms_after_3s_m']:.4f} m)" if s.get("tracking_rms_after_3s_m") is not None else "")),
         ("final error", _fmt(s["final_error_m"], " m", 4)),
         ("max attitude error", _fmt(s["attitude_error_max_rad"], " rad")),
+        ("extremes", f"min altitude {_fmt(s.get('min_altitude_m'), ' m', 2)}, max speed "
+                     f"{_fmt(s.get('max_speed_mps'), ' m/s', 2)}, max thrust {_fmt(s.get('max_thrust_N'), ' N', 1)}"),
         ("QP status", f"{s['steps'] - s['relaxed_steps'] - s['fallback_steps']} optimal, "
                       f"{s['relaxed_steps']} relaxed, {s['fallback_steps']} fallback"),
         ("obstacles", f"{s.get('obstacles', 0)} in the field, at most {s.get('obstacles_sensed_max', 0)} sensed at once"),
