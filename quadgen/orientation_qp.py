@@ -326,11 +326,9 @@ class OrientationQP:
                 # tracking) by re-solving at the higher price ρ1,infeasible, from the penalised point
                 x_pen, st_pen = np.array(x), status
                 q[5:5 + k] = self.rho_infeasible
-                if raw is not None:
+                if raw is not None:  # warm from the penalised point, within the warm budget
                     raw.update_data_vec(q, None, None)
-                    self._set_max_iter(self.max_iter)
                     raw.solve()
-                    self._set_max_iter(self._warm_cap)
                     info = raw.info
                     x = raw.solution.x
                 else:

@@ -292,8 +292,10 @@ class Solver(_Section):
     penalty exact). When a solve uses slack anyway, either the duals certify that the hard rows
     are infeasible (Farkas) or the hard problem is re-solved on the same workspace with the
     slacks pinned to zero (vector updates only): so the slack is zero whenever the hard problem
-    is feasible, whatever the multipliers. When it is infeasible, the QP is re-solved with the
-    price ``slack_linear_infeasible`` so that the violation is minimised before tracking. ``backoff``: CBF rows are imposed with this margin (normalised units) so the
+    is feasible, whatever the multipliers. When it is infeasible and ``slack_linear_infeasible``
+    exceeds ``slack_linear``, the QP is re-solved at that price (violation minimised before
+    tracking); off by default (equal prices): measured, it costs ~700 ADMM iterations per
+    infeasible tick and changed no outcome in the scenarios. ``backoff``: CBF rows are imposed with this margin (normalised units) so the
     ADMM residual never shows as a violation. ``inactive_shortcut``: when the exact CBF-free
     optimum (closed form, :func:`quadgen.orientation_qp.clf_box_solution`) already satisfies
     every CBF row with that margin it is the QP's unique optimum and OSQP is not called
@@ -308,7 +310,7 @@ class Solver(_Section):
     warm_max_iter: int = 500
     polish: bool = True
     slack_linear: float = 1.0e2
-    slack_linear_infeasible: float = 1.0e4
+    slack_linear_infeasible: float = 1.0e2
     slack_quadratic: float = 1.0
     backoff: float = 1.0e-3
     check_termination: int = 5
