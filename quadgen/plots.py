@@ -7,8 +7,8 @@ and write files; matplotlib runs on the non-interactive Agg backend.
   every obstacle, the later ones the obstacles sensed up to that time (static field) or the
   obstacles sensed at that time, with the others that exist then drawn faint (dynamic field);
   reference dashed red, trajectory solid black.
-* :func:`errors`     — Fig. 5: ‖e_x‖ and ‖e_R‖ against time, shaded where the QP was relaxed
-  (slack used) or fell back.
+* :func:`errors`     — Fig. 5: ‖e_x‖ and ‖e_R‖ against time, shaded where tracking is relaxed
+  (a CBF row changed the command), where a CBF row needed its slack, and where the QP fell back.
 * :func:`inputs`     — F and M against their bounds.
 * :func:`barriers`   — ĥ_j(t) of every sensed obstacle and the clearance along the trajectory.
 * :func:`topview`    — x–y view of the run (cross-sections of the static spheres at the flight
@@ -169,7 +169,7 @@ def snapshots(log, path, times, *, title=None, view=(28, -62)):
     return Path(path)
 
 
-def _shade(ax, t, mask, color, label):
+def _shade(ax, t, mask, color, label, alpha=0.25):
     """Shade the tick intervals where mask is True."""
     if not np.any(mask):
         return
@@ -178,7 +178,7 @@ def _shade(ax, t, mask, color, label):
     ends = np.flatnonzero(np.diff(m) == -1)
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     for a, b in zip(starts, ends):
-        ax.axvspan(t[a], t[b - 1] + dt, color=color, alpha=0.25, linewidth=0,
+        ax.axvspan(t[a], t[b - 1] + dt, color=color, alpha=alpha, linewidth=0,
                    label=label if a == starts[0] else None)
 
 
@@ -193,8 +193,11 @@ def errors(log, path, *, title=None):
     axs[1].plot(tt, log["e_R"], color="black", linewidth=1.0)
     axs[1].set_ylabel(r"$\|e_R\|$")
     axs[1].set_xlabel("t [s]")
+    active = _get(log, "safety_active")
     for ax in axs:
-        _shade(ax, tt, st == 1, "tab:orange", "relaxed (CBF slack > 0)")
+        if active is not None:
+            _shade(ax, tt, active.astype(bool), "tab:blue", "tracking relaxed (a CBF row is active)", alpha=0.15)
+        _shade(ax, tt, st == 1, "tab:orange", "QP relaxed (CBF slack > 0)")
         _shade(ax, tt, st == 2, "tab:red", "fallback")
         ax.grid(alpha=0.3)
         ax.set_xlim(t[0], t[-1])

@@ -46,6 +46,8 @@ LOG_FIELDS = {
     "yaw_d": "() reference yaw",
     "F": "(n,) thrust command [N]", "M": "(n, 3) moment command [N m]",
     "F_c": "(n,) position-level thrust magnitude", "R_c": "(n, 9) commanded attitude, row-major",
+    "delta": "(n,) attitude-CLF relaxation δ = max(0, V̇_R + η2 V_R) of the returned command",
+    "safety_active": "(n,) bool: a CBF row changed the command (the tracking-only optimum violated it)",
     "status": "(n,) int8: 0 optimal, 1 relaxed, 2 fallback",
     "e_x": "(n+1,) ‖x − x_d‖ [m]", "e_R": "(n,) ‖e_R‖ = ‖½(R_cᵀR − RᵀR_c)^∨‖",
     "att_angle": "(n,) geodesic angle between R and R_c [rad]",
@@ -165,7 +167,7 @@ class SimResult:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         log = dict(self.log)
-        for k in ("h", "e_R", "att_angle", "F_c", "R_c", "clearance"):  # diagnostics: float32
+        for k in ("h", "e_R", "att_angle", "F_c", "R_c", "clearance", "delta"):  # diagnostics: float32
             if k in log:
                 log[k] = log[k].astype(np.float32)
         if len(log["x_plant"]) == len(log["X"]):  # one plant step per tick: it is X[:, 0:3]
@@ -235,6 +237,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     F_log = np.empty(n)
     M_log = np.empty((n, 3))
     Fc_log = np.full(n, np.nan)
+    delta_log = np.full(n, np.nan)
     Rc_log = np.full((n, 9), np.nan)
     st_log = np.zeros(n, np.int8)
     h_log = np.full((n, N), np.nan)
@@ -249,7 +252,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     no_idx = np.zeros(0, dtype=int)
     dbuf = np.empty((N, 3))
     Rc_log3 = Rc_log.reshape(n, 3, 3)
-    M_list, Rc_list, sensed_ticks, h_ticks, reported, applied = [], [], [], [], [], []
+    M_list, Rc_list, sensed_ticks, h_ticks, reported, applied, active_ticks = [], [], [], [], [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -300,6 +303,14 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
             Fc = info.get("F_c")
             if Fc is not None:
                 Fc_log[k] = Fc
+            dl = info.get("delta")
+            if dl is not None:
+                delta_log[k] = dl
+            # the CBF rows changed the command: the tracking-only (CBF-free) optimum violated
+            # one, so the orientation QP ran (the controller's closed-form shortcut otherwise)
+            ss = info.get("solver_status")
+            if ss is not None and ss != "closed_form":
+                active_ticks.append(k)
             Rc = info.get("R_c")
             if Rc is not None:
                 Rc_list.append((k, Rc))
@@ -324,6 +335,8 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
         Rc_log3[k] = Rc
     for k, sidx in sensed_ticks:
         sensed_log[k, sidx] = True
+    safety_log = np.zeros(n, bool)
+    safety_log[np.asarray(active_ticks, dtype=int)] = True
     extra = {}
     if fsensor is not None:
         rep = np.zeros((n, N), bool)
@@ -357,7 +370,8 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     e_R = 0.5 * np.linalg.norm(np.stack([E[:, 2, 1], E[:, 0, 2], E[:, 1, 0]], axis=1), axis=1)
     att = np.arccos(np.clip((np.trace(RtRc, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
 
-    log = dict(t=ts, X=Xs, xd=xd, vd=vd, yaw_d=np.array(yaw), F=F_log, M=M_log, F_c=Fc_log,
+    log = dict(t=ts, X=Xs, xd=xd, vd=vd, yaw_d=np.array(yaw), F=F_log, M=M_log, F_c=Fc_log, delta=delta_log,
+               safety_active=safety_log,
                R_c=Rc_log, status=st_log, e_x=e_x, e_R=e_R, att_angle=att, h=h_log,
                clearance=clearance, x_plant=x_plant, obs_centers=field.centers.copy(),
                obs_radii=field.radii.copy(), obs_velocities=field.velocities.copy(),
@@ -432,6 +446,7 @@ def _summary(scenario, seed, log, obs_min, wall, loop_time):
         "final_error_m": float(e_x[-1]),
         "attitude_error_max_rad": _finite_or_none(np.nanmax(log["att_angle"])) if n and np.any(np.isfinite(log["att_angle"])) else None,
         "relaxed_steps": int(np.sum(st == STATUS_CODE["relaxed"])),
+        "safety_active_steps": int(np.sum(log["safety_active"])),
         "fallback_steps": int(np.sum(st == STATUS_CODE["fallback"])),
         "wall_time_s": float(wall),
         "realtime_factor": float(duration / wall) if wall > 0 else None,
