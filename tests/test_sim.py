@@ -273,3 +273,12 @@ def test_external_plant_factory():
     b = sim.run(s, controller=StandIn())
     assert made["m"] == pytest.approx(1.2 * M_) and made["dt"] == 1 / 500 and made["substeps"] == 2
     assert np.array_equal(a.log["X"], b.log["X"])
+
+
+def test_real_safety_active_only_with_sensed_obstacles():
+    _real()
+    res = sim.run(scn.load("dynamic").replace(duration=5.0), seed=0)
+    act, sen = res.log["safety_active"], res.log["sensed"].any(axis=1)
+    assert act.any() and not np.any(act & ~sen)
+    assert res.summary["safety_active_steps"] == int(act.sum())
+    assert np.all(np.isfinite(res.log["delta"])) and np.all(res.log["delta"] >= 0.0)
