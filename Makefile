@@ -41,11 +41,14 @@ test: build check-generated check-wheel
 
 bench: build
 	$(PY) benchmarks/bench_kernels.py
-	@for b in benchmarks/bench_controller.py benchmarks/bench_sim.py; do \
-	  if [ -f $$b ]; then $(PY) $$b || exit 1; fi; done
+	$(PY) benchmarks/bench_controller.py
+	$(PY) benchmarks/bench_sim.py
+	$(PY) benchmarks/bench_campaign.py
 
+# The paper's two experiments (§6.1 static field, §6.2 shooting field) with figures and animation.
 demo: build
-	$(VENV)/bin/quadgen verify
+	$(VENV)/bin/quadgen simulate static --out $(OUT)/static
+	$(VENV)/bin/quadgen simulate dynamic --out $(OUT)/dynamic
 
 clean:
 	rm -rf build dist *.egg-info quadgen/*.so $(VENV)
