@@ -22,7 +22,9 @@ its body rate Ω_c (R_c' = R_c hat(Ω_c)) and Ω̇_c. Three choices, selected by
 ``"zero"``
     Ω_c = Ω̇_c = 0: the CLF then regulates R to each R_c as if it were constant.
 
-The measurement that picked the default is in the controller docs (``controller.py``).
+Measured (controller docs, ``controller.py``): on the §6.2 circle without obstacles the final
+error is 1 mm with "difference" or "flatness" and 3 mm with "zero"; through the static field all
+three fly alike; "flatness" costs ~2.5x the tick. Default: "difference".
 """
 from __future__ import annotations
 

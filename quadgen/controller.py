@@ -20,19 +20,26 @@ what the sensor reports (see :mod:`quadgen.sensing`).
 
 Status
 ------
-``'optimal'``  the QP solved and every kept CBF row holds, Γ1F + Γ2·M + Γ3 + γ_B ĥ^(2a+1) ≥ −1e-6
-               (checked in physical units on the returned, clipped command).
-``'relaxed'``  the QP solved but some CBF row is relaxed: hard problem infeasible (paper Remark 4)
-               so the exact-penalty slack is in use; ``info['slack']`` holds each row's
-               violation max(0, −row) in physical units (ĥ̇ units, m²/s²).
+``'optimal'``  every kept CBF row holds on the returned, clipped command:
+               Γ1F + Γ2·M + Γ3 + γ_B ĥ^(2a+1) ≥ −1e-6 (checked here in physical units, not
+               taken from the solver); ``info['slack']`` is all zeros.
+``'relaxed'``  the hard problem has no solution inside the input bounds (paper Remark 4) and the
+               exact-penalty slack is in use; ``info['slack']`` holds each row's violation
+               max(0, −row) in physical units (ĥ̇ units, m²/s²); ``info['infeasible']`` is set
+               when a Farkas certificate or OSQP proved the rows infeasible.
 ``'fallback'`` no QP solution could be used; ``info['fallback_reason']`` says why:
                * ``'invalid_state'`` — a non-finite state value, or R farther than
                  ``solver.R_project_tol`` from SO(3) (or a reflection): F = m g (hover), M = 0;
-               * ``'solver'`` — OSQP did not converge (max_iter) or returned a non-finite
-                 point: its last iterate clipped to the bounds when finite, otherwise the
-                 tracking-only command (F = F_c, M = the saturated min-norm CLF torque).
+               * ``'solver'`` — OSQP did not converge (even after a cold restart) or returned a
+                 non-finite point: its last iterate clipped to the bounds when finite,
+                 otherwise the tracking-only command (F = clip(F_c), M = the exact CBF-free
+                 torque of :func:`~quadgen.orientation_qp.clf_box_solution`).
 
-Every returned command is finite, 0 ≤ F ≤ F_max and |M_i| ≤ M_max,i.
+Every returned command is finite, 0 ≤ F ≤ F_max and |M_i| ≤ M_max,i; ``cmd.M`` and the arrays
+in ``info`` are fresh each tick. ``info`` holds F_c, R_c, Omega_c, Omega_c_dot, f_star, V_x, V_R,
+V_R_dot, delta (the CLF relaxation the returned torque needs), e_R, e_Omega, h, rows, slack
+(per kept obstacle), kept, dropped, touching, h_negative, iterations, solve_time, solver_status
+(``'closed_form'`` when OSQP was not needed).
 
 Bad inputs (documented behaviour, tested in tests/test_controller_inputs.py)
 ---------------------------------------------------------------------------
@@ -40,8 +47,8 @@ Bad inputs (documented behaviour, tested in tests/test_controller_inputs.py)
   State reaching ``step`` gives ``'fallback'`` / ``'invalid_state'``.
 * R not orthonormal: within 1e-6 used as is; up to ``solver.R_project_tol`` (max-abs of RᵀR − I)
   projected to the nearest rotation (``info['R_projected']`` = the error); beyond → fallback.
-* Non-positive radius or non-finite obstacle data: ValueError (``Obstacle`` refuses them; the
-  array path is checked by the kernel, the message names the row).
+* Non-positive radius or non-finite obstacle data: ValueError (``Obstacle`` refuses them; on
+  the array path ``step`` / the kernel raise, the message names the row or argument).
 * More obstacles than ``solver.max_obstacles``: the ones with the smallest ĥ are kept;
   ``info['dropped']`` counts the others and ``info['kept']`` lists the kept input indices.
 * An obstacle already touching or containing the vehicle, or ĥ < 0 on first detection: the row
@@ -49,11 +56,30 @@ Bad inputs (documented behaviour, tested in tests/test_controller_inputs.py)
   (``'relaxed'`` when the bounds do not allow it). ``info['touching']`` and
   ``info['h_negative']`` list such obstacles (indices into ``info['kept']``).
 
-Design choices (measured, see the issue-3 closing note and ``benchmarks/bench_controller.py``)
----------------------------------------------------------------------------------------------
-* Position QP: closed form (exact; OSQP solves the same QP 10x slower, kept as the oracle).
-* Ω_c: filtered SO(3)-log difference of successive R_c (``attitude.omega_c = "difference"``).
-* Attitude CLF: the eq. (3) form by default (``attitude.clf = "eq3"``).
+Design choices (numbers from this machine; see the issue-3 closing note)
+------------------------------------------------------------------------
+* Position QP: the closed form (exact). ``position.solver = "osqp"`` solves the same QP on a
+  persistent workspace, agrees to 3e-10, and takes 39 µs against 1.5 µs; it is kept as the
+  test oracle and an option.
+* Orientation QP: OSQP, one workspace, fixed sparsity for ``max_obstacles`` rows. When the exact
+  CBF-free optimum (:func:`~quadgen.orientation_qp.clf_box_solution`) already satisfies every
+  CBF row it is the QP's unique optimum and OSQP is skipped (``solver.inactive_shortcut``);
+  OSQP runs on 17–29 % of the ticks of the static field (seeds 0, 1).
+* Exact penalty: slack price 1e2 for speed and accuracy; a solve that still uses slack is either
+  certified infeasible (Farkas, from the duals) or re-solved as the hard problem on the same
+  workspace (slacks pinned to 0): the slack is zero whenever the hard problem is feasible.
+* Ω_c: ``"difference"`` (filtered SO(3)-log difference of successive R_c). Measured on the §6.2
+  circle without obstacles: final error 1 mm (flatness 1 mm, zero 3 mm); on static seeds 0–3
+  all three give the same clearances (≥ 0.099 m) and final errors ≤ 2 cm; flatness costs ~2.5x
+  the tick.
+* Attitude CLF: eq. (3) form (kR Ψ + ½ e_Ωᵀ J e_Ω + ε2 e_R·e_Ω). Attitude steps of 10/30/60°:
+  5 % settling 0.31–0.43 s, no overshoot; the best eq. (15) gains found (K2 = 3e-4, ε2 = 7.5e-4)
+  do not settle within 2 s (40 % overshoot at 10°): eq. (15) weights e_R by J, and its positive
+  definiteness bound ε2² < λmin(J) λmin(K2) caps the rate. In closed loop eq. (15) still flies the
+  static seeds 0–3 safely but ends 5–6 cm off (eq. 3: ≤ 2 cm).
+* Gains (the paper gives none): k1 = 4, ε1 = 1, η1 = 2.5 (with η1 < 2ε1/m so the min-norm force
+  stays bounded), kR = 0.5, ε2 = 0.02, η2 = 25, λ1 = 1e-3, λ2 = 1e2; barrier β = 1.3, γ = 2,
+  γ_B = 200, a = 1, σ: a1 = 0.95 (β−1) b 2/π, a2 = 0.5/r, a3 = 0; commanded tilt ≤ 60°.
 """
 from __future__ import annotations
 

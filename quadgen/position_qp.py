@@ -13,8 +13,8 @@ One linear constraint, strictly convex cost: the closed form is
 (when LgV = 0 and c > 0 the problem is infeasible; f* = m a_d is returned and flagged).
 :class:`ClosedFormPositionQP` implements it, :class:`OsqpPositionQP` solves the same QP with a
 persistent OSQP workspace (kept as an oracle and as the ``position.solver = "osqp"`` option).
-Measured on this machine (``benchmarks/bench_controller.py``): closed form ≈ 2 µs, OSQP
-≈ 25 µs per solve, identical to 1e-6 — the closed form is the default.
+Measured on this machine (200 random cases, best of 5): closed form 1.5 µs, OSQP 39 µs per
+solve, largest difference 3e-10 (relative) — the closed form is the default.
 
 :func:`thrust_vector_limit` applies the optional tilt limit to T = f* + m g e3.
 """
@@ -72,7 +72,7 @@ class OsqpPositionQP:
         A = sp.csc_matrix(np.ones((1, 3)))
         self._solver = osqp.OSQP()
         self._solver.setup(P, np.zeros(3), A, np.array([-np.inf]), np.array([0.0]), verbose=False,
-                           eps_abs=eps, eps_rel=eps, polishing=True, max_iter=4000)
+                           eps_abs=eps, eps_rel=eps, polishing=False, max_iter=4000)
         self._ones = np.ones(3)
 
     def solve(self, V, LfV, LgV, a_d):

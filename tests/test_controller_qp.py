@@ -281,11 +281,15 @@ def test_one_persistent_workspace(monkeypatch):
     assert min(iters) > 0  # every tick went through OSQP
 
 
-def test_no_solver_output(capfd):
+@pytest.mark.parametrize("overrides", [{}, {"solver": {"inactive_shortcut": False}},
+                                       {"position": {"solver": "osqp"}, "solver": {"polish": True}}])
+def test_no_solver_output(capfd, overrides):
+    """OSQP's C code prints nothing: not at setup, not while solving (with or without obstacles,
+    active constraints or none, feasible or not)."""
     rng = np.random.default_rng(14)
-    ctl = SequentialController(Params.paper())
-    for i in range(50):
-        state, ref, rows = random_case(rng)
+    ctl = SequentialController(Params.paper().with_overrides(overrides))
+    for i in range(150):
+        state, ref, rows = random_case(rng, n_obs=int(rng.integers(0, 13)) if i % 3 else 0)
         ctl.step(i * 1e-3, state, ref, rows)
     out = capfd.readouterr()
     assert out.out == "" and out.err == ""
