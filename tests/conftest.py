@@ -40,3 +40,16 @@ def nonsym_rotation():
     R = verify._axis_angle(np.array([0.3, -0.5, 0.8]), np.array(1.1))
     assert np.abs(R - R.T).max() > 0.5
     return np.ascontiguousarray(R)
+
+
+# CI runs hypothesis derandomized so a green run is reproducible; locally examples vary.
+try:
+    import os
+
+    from hypothesis import settings as _hyp_settings
+
+    _hyp_settings.register_profile("ci", derandomize=True, print_blob=True)
+    if os.environ.get("CI"):
+        _hyp_settings.load_profile("ci")
+except ImportError:  # pragma: no cover
+    pass

@@ -166,7 +166,8 @@ def test_cbf_property(compiled, x, v, q, W, xo, vo, ao, rho, bd, bdd, beta, gamm
     ref = cf.cbf_terms(x, v, R, W, xo, vo, ao, b, bd, bdd, m=m, J=J, g=9.81, beta=beta, gamma=gamma,
                        a1=a1, a2=a2, a3=a3)
     # scale of each quantity: the magnitudes of the terms that enter it (values may cancel to ~0)
-    r, w, nW = np.linalg.norm(x - xo), np.linalg.norm(v - vo), np.linalg.norm(W)
+    # (v and vo enter separately, so round-off scales with |v| + |vo|, not |v - vo|)
+    r, w, nW = np.linalg.norm(x - xo), np.linalg.norm(v) + np.linalg.norm(vo), np.linalg.norm(W)
     Wdot0 = np.linalg.norm(np.cross(W, J * W) / J)
     a0 = 9.81 + np.linalg.norm(ao)
     ds, dds = a1 * a2, a1 * a2 * a2            # bounds of |sigma'| and |sigma''|
@@ -179,5 +180,6 @@ def test_cbf_property(compiled, x, v, q, W, xo, vo, ao, rho, bd, bdd, beta, gamm
     for k in CBF:
         got, exp = np.atleast_1d(getattr(t, k)), np.atleast_1d(getattr(ref, k))
         err = np.linalg.norm(got - exp)
-        assert err <= 1e-10 * max(np.linalg.norm(exp), 1e-3 * scale[k]), (k, got, exp, scale[k])
-        assert err <= 1e-13 * scale[k], (k, got, exp, scale[k])
+        # 1e-15 absolute: round-off where terms cancel exactly (e.g. v = vo, Omega = 0 gives 0 vs 5e-17)
+        assert err <= 1e-10 * max(np.linalg.norm(exp), 1e-3 * scale[k]) + 1e-15, (k, got, exp, scale[k])
+        assert err <= 1e-13 * scale[k] + 1e-15, (k, got, exp, scale[k])
