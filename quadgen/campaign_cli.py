@@ -12,13 +12,16 @@ def add_arguments(p):
                    help="address of a Dask scheduler (tcp://host:8786) instead of local processes")
     p.add_argument("--out", default=None, help="campaign folder (default runs/campaign-SCENARIO)")
     p.add_argument("--no-plots", action="store_true", help="skip the clearance histogram")
+    from .scenario import add_variant_arguments
+
+    add_variant_arguments(p)
 
 
 def run(args):
     from . import scenario as _scn
     from .campaign import parse_seeds, run_campaign
 
-    scn = _scn.load(args.scenario)
+    scn = _scn.apply_variant_arguments(_scn.load(args.scenario), args)
     out = Path(args.out or f"runs/campaign-{scn.name}")
     seeds = parse_seeds(args.seeds)
     report = run_campaign(scn, seeds, out=out, workers=args.workers, scheduler=args.scheduler,

@@ -19,6 +19,8 @@
 ``[controller]`` nested overrides passed to ``Params.paper().with_overrides(...)``
 ``[faults]``     robustness knobs of :mod:`quadgen.faults` (sensor noise, latency, drops, model
                  mismatch, actuator lag); absent = no fault
+``[plant]``      ``kind = "builtin"`` (eq. 5, RK4 kernel; the default) or ``"rotorpy"`` (RotorPy's
+                 multirotor, :mod:`quadgen.rotorpy_plant`, with ``drag`` and ``motor_lag`` booleans)
 """
 from __future__ import annotations
 
@@ -124,6 +126,7 @@ class Scenario:
     plots: dict = field(default_factory=dict)
     controller: dict = field(default_factory=dict)
     faults: dict = field(default_factory=dict)
+    plant: dict = field(default_factory=dict)
     source: str = ""
 
     def __post_init__(self):
@@ -136,6 +139,7 @@ class Scenario:
         self.trajectory = make_trajectory(self.reference)
         if self.faults:
             self.fault_model()  # validate now, with the table's own messages
+        self.plant_factory()  # validate the [plant] table
         kind = self.obstacles.get("kind", "none")
         if kind not in ("static", "shooting", "none", "list"):
             raise ValueError(f"unknown obstacles kind {kind!r}; choose static, shooting, list or none")
@@ -214,6 +218,26 @@ class Scenario:
 
         return Faults.from_dict(self.faults)
 
+    def plant_factory(self):
+        """None for the built-in plant, else a factory ``(m=, J=, g=, dt=, substeps=) -> plant``."""
+        spec = dict(self.plant)
+        kind = spec.pop("kind", "builtin")
+        if kind == "builtin":
+            if spec:
+                raise ValueError(f"[plant] kind 'builtin' takes no options, got {sorted(spec)}")
+            return None
+        if kind != "rotorpy":
+            raise ValueError(f"unknown [plant] kind {kind!r}; choose builtin or rotorpy")
+        unknown = set(spec) - {"drag", "motor_lag"}
+        if unknown:
+            raise ValueError(f"unknown [plant] keys {sorted(unknown)} for rotorpy; expected drag, motor_lag")
+        import functools
+
+        from .rotorpy_plant import RotorPyPlant
+
+        return functools.partial(RotorPyPlant, drag=bool(spec.get("drag", False)),
+                                 motor_lag=bool(spec.get("motor_lag", False)))
+
     def params(self):
         """Controller parameters: ``Params.paper().with_overrides(self.controller)``."""
         from .params import Params
@@ -225,14 +249,46 @@ class Scenario:
         """A copy with top-level fields changed (e.g. ``duration``, ``seed``, ``obstacles``)."""
         d = {k: copy.deepcopy(getattr(self, k)) for k in
              ("name", "duration", "seed", "description", "rates", "reference", "start", "obstacles",
-              "plots", "controller", "faults", "source")}
+              "plots", "controller", "faults", "plant", "source")}
         d.update(changes)
         return Scenario(**d)
 
     def to_dict(self):
         return {k: copy.deepcopy(getattr(self, k)) for k in
                 ("name", "description", "duration", "seed", "rates", "reference", "start",
-                 "obstacles", "plots", "controller", "faults")}
+                 "obstacles", "plots", "controller", "faults", "plant")}
+
+
+def add_variant_arguments(parser):
+    """CLI flags that vary a scenario without a new file: plant and faults (simulate, campaign)."""
+    parser.add_argument("--plant", choices=("builtin", "rotorpy"), default=None,
+                        help="plant to fly: the built-in eq. (5) RK4 (default) or RotorPy's multirotor")
+    parser.add_argument("--drag", action="store_true", help="with --plant rotorpy: aerodynamic drag on")
+    parser.add_argument("--motor-lag", action="store_true", help="with --plant rotorpy: rotor lag on (tau_m 5 ms)")
+    parser.add_argument("--fault", action="append", default=[], metavar="KEY=VALUE",
+                        help="set a [faults] knob, e.g. --fault mass_factor=1.1 --fault latency_s=0.01 "
+                             "(repeatable; see quadgen.faults)")
+
+
+def apply_variant_arguments(sc, args):
+    """The scenario with the --plant/--drag/--motor-lag/--fault flags of ``args`` applied."""
+    plant = dict(sc.plant)
+    if args.plant is not None:
+        plant = {"kind": args.plant}
+    if args.drag or args.motor_lag:
+        if plant.get("kind", "builtin") != "rotorpy":
+            raise ValueError("--drag and --motor-lag need --plant rotorpy")
+        plant.update({k: True for k, on in (("drag", args.drag), ("motor_lag", args.motor_lag)) if on})
+    faults = dict(sc.faults)
+    for item in args.fault:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--fault wants KEY=VALUE, got {item!r}")
+        try:
+            faults[key.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"--fault {key}: {value!r} is not a number") from None
+    return sc.replace(plant=plant, faults=faults)
 
 
 def _box(b):
@@ -243,7 +299,7 @@ def _box(b):
 
 
 _KEYS = {"name", "description", "duration", "seed", "rates", "reference", "start", "obstacles",
-         "plots", "controller", "faults"}
+         "plots", "controller", "faults", "plant"}
 
 
 def from_dict(d, source=""):

@@ -220,6 +220,8 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
 
     n, dt, sub = scenario.n_ticks, scenario.dt, scenario.plant_substeps
     m_true, J_true = faults.true_vehicle(m, J)  # model mismatch: the plant is not the model
+    if plant is None:
+        plant = scenario.plant_factory()  # the scenario's [plant] table; None = built-in
     plant = (Plant if plant is None else plant)(m=m_true, J=J_true, g=g, dt=dt, substeps=sub)
     fsensor = faults.sensor(dt, seed)           # None when sensing is clean
     lag = faults.actuator(dt, F0=m_true * g)    # None without actuator lag
@@ -463,4 +465,5 @@ def _summary(scenario, seed, log, obs_min, wall, loop_time):
         "plant_substeps": scenario.plant_substeps,
         "loop_time_s": float(loop_time),
         "faults": _active_faults(scenario),
+        "plant": dict(scenario.plant) or {"kind": "builtin"},
     }

@@ -21,6 +21,9 @@ def add_arguments(parser):
     parser.add_argument("--no-plots", action="store_true", help="skip figures and animation")
     parser.add_argument("--no-animation", action="store_true", help="figures only, no GIF/MP4")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    from .scenario import add_variant_arguments
+
+    add_variant_arguments(parser)
 
 
 def _fmt(v, unit="", nd=3):
@@ -65,8 +68,8 @@ def run(args):
     from . import sim
 
     try:
-        sc = scn.load(args.scenario)
-    except (FileNotFoundError, ValueError) as e:
+        sc = scn.apply_variant_arguments(scn.load(args.scenario), args)
+    except (FileNotFoundError, ValueError, RuntimeError) as e:
         print(f"quadgen simulate: {e}", file=sys.stderr)
         return 2
     if args.duration is not None:

@@ -51,3 +51,36 @@ def test_rotor_saturation_clips_thrust():
     F, _ = p.wrench()
     assert F == pytest.approx(4 * p.vehicle.k_eta * p.vehicle.rotor_speed_max ** 2)
     assert F < 51.0
+
+
+def test_closed_loop_on_rotorpy_matches_builtin_plant_over_5s():
+    """Issue 5: drag off, the controller flown on RotorPy stays within 1 cm of the built-in plant."""
+    from quadgen import scenario as scn
+    from quadgen import sim
+
+    sc = scn.load("static").replace(duration=5.0)
+    ours = sim.run(sc, seed=0)
+    theirs = sim.run(sc.replace(plant={"kind": "rotorpy"}), seed=0)
+    dx = np.linalg.norm(ours.log["X"][:, 0:3] - theirs.log["X"][:, 0:3], axis=1)
+    assert dx.max() < 0.01, dx.max()
+    assert theirs.summary["plant"] == {"kind": "rotorpy"} and not theirs.summary["collided"]
+
+
+def test_plant_table_and_cli_flags_are_validated():
+    import argparse
+
+    from quadgen import scenario as scn
+
+    sc = scn.load("static")
+    with pytest.raises(ValueError, match="plant"):
+        sc.replace(plant={"kind": "gazebo"})
+    with pytest.raises(ValueError, match="unknown \\[plant\\] keys"):
+        sc.replace(plant={"kind": "rotorpy", "wind": 3})
+    p = argparse.ArgumentParser()
+    scn.add_variant_arguments(p)
+    with pytest.raises(ValueError, match="need --plant rotorpy"):
+        scn.apply_variant_arguments(sc, p.parse_args(["--drag"]))
+    v = scn.apply_variant_arguments(sc, p.parse_args(["--plant", "rotorpy", "--drag", "--fault", "mass_factor=1.1"]))
+    assert v.plant == {"kind": "rotorpy", "drag": True} and v.faults == {"mass_factor": 1.1}
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        scn.apply_variant_arguments(sc, p.parse_args(["--fault", "mass_factor"]))
