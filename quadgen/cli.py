@@ -11,6 +11,7 @@ import sys
 SUBCOMMANDS = {
     "verify": ("quadgen.verify", "check every compiled kernel against finite differences and the closed form"),
     "campaign": ("quadgen.campaign_cli", "many seeds of a scenario in parallel (local processes or Dask): results table, report, histogram"),
+    "robustness": ("quadgen.robustness", "how safety degrades: a campaign per fault level (noise, latency, drops, mismatch, lag)"),
     "simulate": ("quadgen.simulate_cli", "fly the paper's static or dynamic experiment (or a scenario file): log, summary, figures, animation"),
 }
 

@@ -98,3 +98,20 @@ def test_cli_campaign(tmp_path, capsys):
     assert "collisions" in out and (tmp_path / "c" / "report.json").exists()
     assert rc in (0, 1)
     assert rc == (1 if json.loads((tmp_path / "c" / "report.json").read_text())["collisions"] else 0)
+
+
+def test_robustness_sweep_writes_table_and_figure(tmp_path, short_static):
+    from quadgen import robustness
+
+    grid = {"latency_s": (0.01,), "mass_factor": (1.1,)}
+    rows = robustness.run_robustness(short_static, [0, 1], out=tmp_path / "rob", workers=1, grid=grid)
+    assert [r["label"] for r in rows] == ["nominal", "latency_s=0.01", "mass_factor=1.1", "combined"]
+    assert rows[-1]["faults"] == robustness.COMBINED
+    for r in rows:
+        assert r["seeds"] == 2 and 0.0 <= r["collision_rate"] <= 1.0
+    # each configuration really flew with its faults
+    s = json.loads(campaign.seed_path(tmp_path / "rob" / "mass_factor=1.1", 0).read_text())
+    assert s["faults"] == {"mass_factor": 1.1}
+    with open(tmp_path / "rob" / "robustness.csv") as fh:
+        assert len(list(csv.DictReader(fh))) == 4
+    assert (tmp_path / "rob" / "robustness.png").stat().st_size > 1000
