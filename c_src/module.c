@@ -23,12 +23,14 @@ typedef int (*qg_kernel)(const casadi_real **arg, casadi_real **res, casadi_int 
     QG_MAX(QG_MAX(QG_MAX(quadgen_cbf_terms_SZ_W, quadgen_position_clf_SZ_W),                        \
                   QG_MAX(quadgen_attitude_clf_eq15_SZ_W, quadgen_attitude_clf_eq3_SZ_W)),            \
            QG_MAX(QG_MAX(quadgen_attitude_command_SZ_W, quadgen_dynamics_rhs_SZ_W),                  \
-                  quadgen_rk4_step_SZ_W))
+                  QG_MAX(quadgen_rk4_step_SZ_W,                                                      \
+                         QG_MAX(quadgen_position_cbf_SZ_W, quadgen_speed_cbf_SZ_W))))
 #define QG_SZ_IW                                                                                     \
     QG_MAX(QG_MAX(QG_MAX(quadgen_cbf_terms_SZ_IW, quadgen_position_clf_SZ_IW),                      \
                   QG_MAX(quadgen_attitude_clf_eq15_SZ_IW, quadgen_attitude_clf_eq3_SZ_IW)),          \
            QG_MAX(QG_MAX(quadgen_attitude_command_SZ_IW, quadgen_dynamics_rhs_SZ_IW),                \
-                  quadgen_rk4_step_SZ_IW))
+                  QG_MAX(quadgen_rk4_step_SZ_IW,                                                     \
+                         QG_MAX(quadgen_position_cbf_SZ_IW, quadgen_speed_cbf_SZ_IW))))
 
 /* Work memory shared by all kernels; calls hold the GIL, so one buffer suffices. */
 static casadi_real qg_w[QG_SZ_W + 1];
@@ -45,7 +47,8 @@ static int qg_eval(const char *fname, qg_kernel k, const double **arg, double **
 
 /* ---- result types (named tuples built in C) --------------------------------------------- */
 
-static PyTypeObject CbfTermsType, PositionClfType, AttitudeClfType, AttitudeCommandType;
+static PyTypeObject CbfTermsType, PositionClfType, AttitudeClfType, AttitudeCommandType, PositionCbfType,
+    SpeedCbfType;
 
 static PyStructSequence_Field cbf_fields[] = {
     {"s", "r . R e3"},
@@ -78,6 +81,21 @@ static PyStructSequence_Field cmd_fields[] = {
     {"F_c", "commanded thrust |f* + m g e3|"}, {"R_c", "commanded attitude (3, 3)"}, {NULL, NULL}};
 static PyStructSequence_Desc cmd_desc = {"quadgen.AttitudeCommand", "Thrust and attitude command (§5).",
                                          cmd_fields, 2};
+
+static PyStructSequence_Field pcbf_fields[] = {
+    {"h", "h0 = |x - x_o|^2 - beta_p b"},
+    {"h_dot", "its time derivative"},
+    {"A", "coefficient of the virtual force f in psi2 = A . f + c"},
+    {"c", "drift part of psi2 (exponential CBF row A . f + c >= 0)"},
+    {NULL, NULL}};
+static PyStructSequence_Desc pcbf_desc = {"quadgen.PositionCbf",
+                                          "Position-level exponential CBF of the virtual system m v' = f.",
+                                          pcbf_fields, 4};
+
+static PyStructSequence_Field vcbf_fields[] = {
+    {"h", "h_v = v_max^2 - |v|^2"}, {"A", "coefficient of f in h_v' (3,)"}, {"c", "alpha h_v"}, {NULL, NULL}};
+static PyStructSequence_Desc vcbf_desc = {"quadgen.SpeedCbf", "Speed barrier of the virtual system m v' = f.",
+                                          vcbf_fields, 3};
 
 /* New float64 array of shape dims; its data pointer in *data. */
 static PyObject *new_array(int ndim, npy_intp d0, npy_intp d1, double **data)
@@ -238,6 +256,90 @@ static PyObject *py_cbf_terms_batch(PyObject *self, PyObject *const *args, Py_ss
         return NULL;
     }
     return items[0];
+}
+
+/* ---- position_cbf_batch ------------------------------------------------------------------ */
+
+static const qg_signature sig_pcbf = {
+    "position_cbf_batch", 3, 7, 7, {"x", "v", "obstacles", "m", "beta", "alpha1", "alpha2"}};
+
+static PyObject *py_position_cbf_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargsf,
+                                       PyObject *kw)
+{
+    const char *fn = sig_pcbf.fname;
+    PyObject *o[7], *items[4];
+    double m, beta, a1, a2, *out[4];
+    const double *x, *v, *obs;
+    npy_intp n, i, shape[2];
+    int k;
+    (void)self;
+    if (qg_parse(&sig_pcbf, args, nargsf, kw, o) < 0 || qg_vector(fn, "x", o[0], 3, &x) < 0 ||
+        qg_vector(fn, "v", o[1], 3, &v) < 0)
+        return NULL;
+    if (PyArray_Check(o[2]) && PyArray_NDIM((PyArrayObject *)o[2]) == 2)
+        n = PyArray_DIM((PyArrayObject *)o[2], 0);
+    else
+        n = -1; /* let qg_array report the shape */
+    shape[0] = n < 0 ? 0 : n;
+    shape[1] = 12;
+    if (qg_array(fn, "obstacles", o[2], 2, shape, &obs) < 0) return NULL;
+    if (qg_scalar(fn, "m", o[3], 1, &m) < 0 || qg_scalar(fn, "beta", o[4], 1, &beta) < 0 ||
+        qg_scalar(fn, "alpha1", o[5], 0, &a1) < 0 || qg_scalar(fn, "alpha2", o[6], 0, &a2) < 0)
+        return NULL;
+    for (i = 0; i < n; i++) {
+        if (!(obs[12 * i + 9] > 0.0)) {
+            qg_value_error("%s(): obstacles[%ld, 9] = radius^2 must be > 0, got %g", fn, (long)i,
+                           obs[12 * i + 9]);
+            return NULL;
+        }
+    }
+    for (k = 0; k < 4; k++) items[k] = new_array(k == 2 ? 2 : 1, n, 3, &out[k]);
+    if ((items[0] = pack(&PositionCbfType, items, 4)) == NULL) return NULL;
+    {
+        const double *arg[7] = {x, v, NULL, &m, &beta, &a1, &a2};
+        double *res[4];
+        for (i = 0; i < n; i++) {
+            arg[2] = obs + 12 * i;
+            for (k = 0; k < 4; k++) res[k] = out[k] + (k == 2 ? 3 * i : i);
+            if (qg_eval(fn, quadgen_position_cbf, arg, res) < 0) break;
+        }
+    }
+    for (k = 0; k < 4 && !PyErr_Occurred(); k++) qg_check_finite_output(fn, out[k], k == 2 ? 3 * n : n);
+    if (PyErr_Occurred()) {
+        Py_DECREF(items[0]);
+        return NULL;
+    }
+    return items[0];
+}
+
+/* ---- speed_cbf --------------------------------------------------------------------------- */
+
+static const qg_signature sig_vcbf = {"speed_cbf", 1, 4, 4, {"v", "m", "v_max", "alpha"}};
+
+static PyObject *py_speed_cbf(PyObject *self, PyObject *const *args, Py_ssize_t nargsf, PyObject *kw)
+{
+    const char *fn = sig_vcbf.fname;
+    PyObject *o[4], *items[3];
+    const double *v;
+    double m, vmax, alpha, h, c, *A;
+    (void)self;
+    if (qg_parse(&sig_vcbf, args, nargsf, kw, o) < 0 || qg_vector(fn, "v", o[0], 3, &v) < 0 ||
+        qg_scalar(fn, "m", o[1], 1, &m) < 0 || qg_scalar(fn, "v_max", o[2], 1, &vmax) < 0 ||
+        qg_scalar(fn, "alpha", o[3], 0, &alpha) < 0)
+        return NULL;
+    if ((items[1] = new_array(1, 3, 0, &A)) == NULL) return NULL;
+    {
+        const double *arg[4] = {v, &m, &vmax, &alpha};
+        double *res[3] = {&h, A, &c};
+        if (qg_eval(fn, quadgen_speed_cbf, arg, res) < 0 || qg_check_finite_output(fn, &h, 1) < 0 ||
+            qg_check_finite_output(fn, A, 3) < 0 || qg_check_finite_output(fn, &c, 1) < 0) {
+            Py_DECREF(items[1]);
+            return NULL;
+        }
+    }
+    items[0] = PyFloat_FromDouble(h);
+    items[2] = PyFloat_FromDouble(c);
+    return pack(&SpeedCbfType, items, 3);
 }
 
 /* ---- position_clf ------------------------------------------------------------------------ */
@@ -444,6 +546,9 @@ static PyMethodDef methods[] = {
     QG_METHOD(cbf_terms_batch, "cbf_terms_batch(x, v, R, Omega, obstacles (N,12), sigma (N,3), *, m, J, g, "
                                "beta, gamma) -> CbfTerms of arrays"),
     QG_METHOD(position_clf, "position_clf(x, v, xd, vd, ad, *, m, k1, eps1) -> PositionClf (eq. 14)"),
+    QG_METHOD(position_cbf_batch, "position_cbf_batch(x, v, obstacles (N,12), *, m, beta, alpha1, alpha2) "
+                                  "-> PositionCbf of arrays (h, h_dot, A (N,3), c)"),
+    QG_METHOD(speed_cbf, "speed_cbf(v, *, m, v_max, alpha) -> SpeedCbf (h, A (3,), c)"),
     QG_METHOD(attitude_clf_eq15, "attitude_clf_eq15(R, Omega, R_c, Omega_c, Omega_c_dot, *, J, K2, eps2) "
                                  "-> AttitudeClf (eq. 15)"),
     QG_METHOD(attitude_clf_eq3, "attitude_clf_eq3(R, Omega, R_c, Omega_c, Omega_c_dot, *, J, kR, eps2) "
@@ -465,14 +570,18 @@ PyMODINIT_FUNC PyInit__kernels(void)
     if (PyStructSequence_InitType2(&CbfTermsType, &cbf_desc) < 0 ||
         PyStructSequence_InitType2(&PositionClfType, &pos_desc) < 0 ||
         PyStructSequence_InitType2(&AttitudeClfType, &att_desc) < 0 ||
-        PyStructSequence_InitType2(&AttitudeCommandType, &cmd_desc) < 0)
+        PyStructSequence_InitType2(&AttitudeCommandType, &cmd_desc) < 0 ||
+        PyStructSequence_InitType2(&PositionCbfType, &pcbf_desc) < 0 ||
+        PyStructSequence_InitType2(&SpeedCbfType, &vcbf_desc) < 0)
         return NULL;
     mod = PyModule_Create(&moduledef);
     if (mod == NULL) return NULL;
     if (PyModule_AddObject(mod, "CbfTerms", (PyObject *)&CbfTermsType) < 0 ||
         PyModule_AddObject(mod, "PositionClf", (PyObject *)&PositionClfType) < 0 ||
         PyModule_AddObject(mod, "AttitudeClf", (PyObject *)&AttitudeClfType) < 0 ||
-        PyModule_AddObject(mod, "AttitudeCommand", (PyObject *)&AttitudeCommandType) < 0) {
+        PyModule_AddObject(mod, "AttitudeCommand", (PyObject *)&AttitudeCommandType) < 0 ||
+        PyModule_AddObject(mod, "PositionCbf", (PyObject *)&PositionCbfType) < 0 ||
+        PyModule_AddObject(mod, "SpeedCbf", (PyObject *)&SpeedCbfType) < 0) {
         Py_DECREF(mod);
         return NULL;
     }
@@ -480,5 +589,7 @@ PyMODINIT_FUNC PyInit__kernels(void)
     Py_INCREF(&PositionClfType);
     Py_INCREF(&AttitudeClfType);
     Py_INCREF(&AttitudeCommandType);
+    Py_INCREF(&PositionCbfType);
+    Py_INCREF(&SpeedCbfType);
     return mod;
 }

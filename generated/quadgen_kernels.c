@@ -44,6 +44,8 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -721,8 +723,314 @@ CASADI_SYMBOL_EXPORT int quadgen_position_clf_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* quadgen_attitude_clf_eq15:(R[9],Omega[3],R_c[9],Omega_c[3],Omega_c_dot[3],J[9],K2[9],eps2)->(V,LfV,LgV[3],e_R[3],e_Omega[3]) */
+/* quadgen_position_cbf:(x[3],v[3],obstacle[12],m,beta,alpha1,alpha2)->(h,h_dot,A[3],c) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
+  a00=(a00-a01);
+  a01=casadi_sq(a00);
+  a02=arg[0]? arg[0][1] : 0;
+  a03=arg[2]? arg[2][1] : 0;
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a01=(a01+a03);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=arg[2]? arg[2][2] : 0;
+  a03=(a03-a04);
+  a04=casadi_sq(a03);
+  a01=(a01+a04);
+  a04=arg[4]? arg[4][0] : 0;
+  a05=arg[2]? arg[2][9] : 0;
+  a05=(a04*a05);
+  a01=(a01-a05);
+  if (res[0]!=0) res[0][0]=a01;
+  a00=(2.*a00);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a00*a05);
+  a02=(2.*a02);
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a02*a07);
+  a06=(a06+a08);
+  a03=(2.*a03);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=(a03*a08);
+  a06=(a06+a09);
+  a09=arg[2]? arg[2][3] : 0;
+  a10=(a00*a09);
+  a06=(a06-a10);
+  a10=arg[2]? arg[2][4] : 0;
+  a11=(a02*a10);
+  a06=(a06-a11);
+  a11=arg[2]? arg[2][5] : 0;
+  a12=(a03*a11);
+  a06=(a06-a12);
+  a12=arg[2]? arg[2][10] : 0;
+  a13=(a04*a12);
+  a06=(a06-a13);
+  if (res[1]!=0) res[1][0]=a06;
+  a13=arg[3]? arg[3][0] : 0;
+  a14=(a00/a13);
+  if (res[2]!=0) res[2][0]=a14;
+  a14=(a02/a13);
+  if (res[2]!=0) res[2][1]=a14;
+  a13=(a03/a13);
+  if (res[2]!=0) res[2][2]=a13;
+  a13=arg[5]? arg[5][0] : 0;
+  a14=(a00*a13);
+  a15=(a05-a09);
+  a15=(2.*a15);
+  a14=(a14+a15);
+  a05=(a14*a05);
+  a15=(a02*a13);
+  a16=(a07-a10);
+  a16=(2.*a16);
+  a15=(a15+a16);
+  a07=(a15*a07);
+  a05=(a05+a07);
+  a07=(a03*a13);
+  a16=(a08-a11);
+  a16=(2.*a16);
+  a07=(a07+a16);
+  a08=(a07*a08);
+  a05=(a05+a08);
+  a14=(a14*a09);
+  a05=(a05-a14);
+  a15=(a15*a10);
+  a05=(a05-a15);
+  a07=(a07*a11);
+  a05=(a05-a07);
+  a07=arg[2]? arg[2][6] : 0;
+  a00=(a00*a07);
+  a05=(a05-a00);
+  a00=arg[2]? arg[2][7] : 0;
+  a02=(a02*a00);
+  a05=(a05-a02);
+  a02=arg[2]? arg[2][8] : 0;
+  a03=(a03*a02);
+  a05=(a05-a03);
+  a03=(a04*a13);
+  a03=(a03*a12);
+  a05=(a05-a03);
+  a03=arg[2]? arg[2][11] : 0;
+  a04=(a04*a03);
+  a05=(a05-a04);
+  a04=arg[6]? arg[6][0] : 0;
+  a13=(a13*a01);
+  a06=(a06+a13);
+  a04=(a04*a06);
+  a05=(a05+a04);
+  if (res[3]!=0) res[3][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_position_cbf(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_position_cbf_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void quadgen_position_cbf_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void quadgen_position_cbf_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void quadgen_position_cbf_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int quadgen_position_cbf_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int quadgen_position_cbf_n_out(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_real quadgen_position_cbf_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* quadgen_position_cbf_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "v";
+    case 2: return "obstacle";
+    case 3: return "m";
+    case 4: return "beta";
+    case 5: return "alpha1";
+    case 6: return "alpha2";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* quadgen_position_cbf_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    case 1: return "h_dot";
+    case 2: return "A";
+    case 3: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* quadgen_position_cbf_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s1;
+    case 3: return casadi_s3;
+    case 4: return casadi_s3;
+    case 5: return casadi_s3;
+    case 6: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* quadgen_position_cbf_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_position_cbf_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_position_cbf_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* quadgen_speed_cbf:(v[3],m,v_max,alpha)->(h,A[3],c) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[2]? arg[2][0] : 0;
+  a0=casadi_sq(a0);
+  a1=arg[0]? arg[0][0] : 0;
+  a2=casadi_sq(a1);
+  a3=arg[0]? arg[0][1] : 0;
+  a4=casadi_sq(a3);
+  a2=(a2+a4);
+  a4=arg[0]? arg[0][2] : 0;
+  a5=casadi_sq(a4);
+  a2=(a2+a5);
+  a0=(a0-a2);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=(2.*a1);
+  a2=arg[1]? arg[1][0] : 0;
+  a1=(a1/a2);
+  a1=(-a1);
+  if (res[1]!=0) res[1][0]=a1;
+  a3=(2.*a3);
+  a3=(a3/a2);
+  a3=(-a3);
+  if (res[1]!=0) res[1][1]=a3;
+  a4=(2.*a4);
+  a4=(a4/a2);
+  a4=(-a4);
+  if (res[1]!=0) res[1][2]=a4;
+  a4=arg[3]? arg[3][0] : 0;
+  a4=(a4*a0);
+  if (res[2]!=0) res[2][0]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_speed_cbf(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_speed_cbf_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void quadgen_speed_cbf_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void quadgen_speed_cbf_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void quadgen_speed_cbf_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int quadgen_speed_cbf_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int quadgen_speed_cbf_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real quadgen_speed_cbf_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* quadgen_speed_cbf_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "v";
+    case 1: return "m";
+    case 2: return "v_max";
+    case 3: return "alpha";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* quadgen_speed_cbf_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    case 1: return "A";
+    case 2: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* quadgen_speed_cbf_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
+    case 3: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* quadgen_speed_cbf_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s2;
+    case 2: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_speed_cbf_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int quadgen_speed_cbf_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* quadgen_attitude_clf_eq15:(R[9],Omega[3],R_c[9],Omega_c[3],Omega_c_dot[3],J[9],K2[9],eps2)->(V,LfV,LgV[3],e_R[3],e_Omega[3]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -1372,7 +1680,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_attitude_clf_eq15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_attitude_clf_eq15_checkout(void) {
@@ -1465,7 +1773,7 @@ CASADI_SYMBOL_EXPORT int quadgen_attitude_clf_eq15_work_bytes(casadi_int *sz_arg
 }
 
 /* quadgen_attitude_clf_eq3:(R[9],Omega[3],R_c[9],Omega_c[3],Omega_c_dot[3],J[9],kR,eps2)->(V,LfV,LgV[3],e_R[3],e_Omega[3]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2116,7 +2424,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_attitude_clf_eq3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_attitude_clf_eq3_checkout(void) {
@@ -2209,7 +2517,7 @@ CASADI_SYMBOL_EXPORT int quadgen_attitude_clf_eq3_work_bytes(casadi_int *sz_arg,
 }
 
 /* quadgen_attitude_command:(f_star[3],yaw,m,g)->(F_c,R_c[9]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[0]? arg[0][0] : 0;
   a1=casadi_sq(a0);
@@ -2282,7 +2590,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_attitude_command(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_attitude_command_checkout(void) {
@@ -2361,7 +2669,7 @@ CASADI_SYMBOL_EXPORT int quadgen_attitude_command_work_bytes(casadi_int *sz_arg,
 }
 
 /* quadgen_dynamics_rhs:(X[18],F,M[3],m,J[9],g)->(X_dot[18]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -2549,7 +2857,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_dynamics_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_dynamics_rhs_checkout(void) {
@@ -2630,7 +2938,7 @@ CASADI_SYMBOL_EXPORT int quadgen_dynamics_rhs_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* quadgen_rk4_step:(X[18],F,M[3],dt,m,J[9],g)->(X_next[18]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3480,7 +3788,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_rk4_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int quadgen_rk4_step_checkout(void) {

@@ -58,6 +58,42 @@ int quadgen_position_clf_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define quadgen_position_clf_SZ_RES 3
 #define quadgen_position_clf_SZ_IW 0
 #define quadgen_position_clf_SZ_W 0
+int quadgen_position_cbf(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int quadgen_position_cbf_checkout(void);
+void quadgen_position_cbf_release(int mem);
+void quadgen_position_cbf_incref(void);
+void quadgen_position_cbf_decref(void);
+casadi_int quadgen_position_cbf_n_in(void);
+casadi_int quadgen_position_cbf_n_out(void);
+casadi_real quadgen_position_cbf_default_in(casadi_int i);
+const char* quadgen_position_cbf_name_in(casadi_int i);
+const char* quadgen_position_cbf_name_out(casadi_int i);
+const casadi_int* quadgen_position_cbf_sparsity_in(casadi_int i);
+const casadi_int* quadgen_position_cbf_sparsity_out(casadi_int i);
+int quadgen_position_cbf_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int quadgen_position_cbf_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define quadgen_position_cbf_SZ_ARG 7
+#define quadgen_position_cbf_SZ_RES 4
+#define quadgen_position_cbf_SZ_IW 0
+#define quadgen_position_cbf_SZ_W 0
+int quadgen_speed_cbf(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int quadgen_speed_cbf_checkout(void);
+void quadgen_speed_cbf_release(int mem);
+void quadgen_speed_cbf_incref(void);
+void quadgen_speed_cbf_decref(void);
+casadi_int quadgen_speed_cbf_n_in(void);
+casadi_int quadgen_speed_cbf_n_out(void);
+casadi_real quadgen_speed_cbf_default_in(casadi_int i);
+const char* quadgen_speed_cbf_name_in(casadi_int i);
+const char* quadgen_speed_cbf_name_out(casadi_int i);
+const casadi_int* quadgen_speed_cbf_sparsity_in(casadi_int i);
+const casadi_int* quadgen_speed_cbf_sparsity_out(casadi_int i);
+int quadgen_speed_cbf_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int quadgen_speed_cbf_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define quadgen_speed_cbf_SZ_ARG 4
+#define quadgen_speed_cbf_SZ_RES 3
+#define quadgen_speed_cbf_SZ_IW 0
+#define quadgen_speed_cbf_SZ_W 0
 int quadgen_attitude_clf_eq15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int quadgen_attitude_clf_eq15_checkout(void);
 void quadgen_attitude_clf_eq15_release(int mem);

@@ -59,6 +59,20 @@ def backend():
                                 m, k1, eps1)
         return _c.PositionClf((float(out[0]), float(out[1]), _vec(out[2])))
 
+    def position_cbf_batch(x, v, obstacles, *, m, beta, alpha1, alpha2):
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 12)
+        n = obstacles.shape[0]
+        if not n:
+            return _c.PositionCbf((np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros(0)))
+        f = fn["position_cbf"].map(n)
+        out = [np.asarray(o, dtype=float) for o in
+               f(_flat(x, 3, "x"), _flat(v, 3, "v"), obstacles.T, m, beta, alpha1, alpha2)]
+        return _c.PositionCbf((out[0].reshape(-1), out[1].reshape(-1), out[2].T.copy(), out[3].reshape(-1)))
+
+    def speed_cbf(v, *, m, v_max, alpha):
+        out = fn["speed_cbf"](_flat(v, 3, "v"), m, v_max, alpha)
+        return _c.SpeedCbf((float(out[0]), _vec(out[1]), float(out[2])))
+
     def _attitude(name, R, Omega, R_c, Omega_c, Omega_c_dot, J, gain, eps2):
         out = fn[name](_mat(R, "R"), _flat(Omega, 3, "Omega"), _mat(R_c, "R_c"), _flat(Omega_c, 3, "Omega_c"),
                       _flat(Omega_c_dot, 3, "Omega_c_dot"), _mat(J, "J"), gain, eps2)
@@ -86,6 +100,7 @@ def backend():
 
     return types.SimpleNamespace(
         name="casadi", cbf_terms=cbf_terms, cbf_terms_batch=cbf_terms_batch, position_clf=position_clf,
+        position_cbf_batch=position_cbf_batch, speed_cbf=speed_cbf,
         attitude_clf_eq15=attitude_clf_eq15, attitude_clf_eq3=attitude_clf_eq3,
         attitude_command=attitude_command, dynamics_rhs=dynamics_rhs, rk4_step=rk4_step,
     )

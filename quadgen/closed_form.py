@@ -176,6 +176,38 @@ def position_clf(x, v, xd, vd, ad, *, m, k1, eps1):
     return types.SimpleNamespace(V=V, LfV=LfV, LgV=LgV)
 
 
+# ---- position-level barriers of the virtual system m v' = f (symbolic/position_barrier.py) -----
+
+def position_cbf_batch(x, v, obstacles, *, m, beta, alpha1, alpha2):
+    """h0 = r.r - beta b, psi1 = h0' + alpha1 h0, psi2 = psi1' + alpha2 psi1 = A.f + c, with
+    r = x - x_o, w = v - v_o, w' = f/m - a_o::
+
+        h0' = 2 r.w - beta b'
+        A   = 2 r / m
+        c   = 2 w.w - 2 r.a_o - beta b'' + alpha1 h0' + alpha2 (h0' + alpha1 h0)
+    """
+    obstacles = np.asarray(obstacles, dtype=float)
+    x = np.asarray(x, dtype=float)[..., None, :]
+    v = np.asarray(v, dtype=float)[..., None, :]
+    m, beta, a1, a2 = (np.asarray(a, dtype=float)[..., None] for a in (m, beta, alpha1, alpha2))
+    r = x - obstacles[..., 0:3]
+    w = v - obstacles[..., 3:6]
+    b, bdot, bddot = obstacles[..., 9], obstacles[..., 10], obstacles[..., 11]
+    h = dot(r, r) - beta * b
+    hd = 2.0 * dot(r, w) - beta * bdot
+    A = (2.0 / m)[..., None] * r
+    c = 2.0 * dot(w, w) - 2.0 * dot(r, obstacles[..., 6:9]) - beta * bddot + a1 * hd + a2 * (hd + a1 * h)
+    return types.SimpleNamespace(h=h, h_dot=hd, A=A, c=c)
+
+
+def speed_cbf(v, *, m, v_max, alpha):
+    """h_v = v_max^2 - v.v, h_v' = -2 v.f/m = A.f, c = alpha h_v."""
+    v = np.asarray(v, dtype=float)
+    m, v_max, alpha = (np.asarray(a, dtype=float) for a in (m, v_max, alpha))
+    h = v_max * v_max - dot(v, v)
+    return types.SimpleNamespace(h=h, A=(-2.0 / m)[..., None] * v, c=alpha * h)
+
+
 # ---- the geometric attitude CLFs (eq. 15 and eq. 3 forms) ---------------------------------------
 
 def attitude_errors(R, Omega, R_c, Omega_c):

@@ -19,6 +19,10 @@ Signatures (R body-to-world (3, 3); J and K2 a (3, 3) matrix or its (3,) diagona
         -> CbfTerms of arrays (N,), Gamma2 (N, 3); obstacle rows [xo, vo, ao, b, bdot, bddot],
            sigma rows [a1, a2, a3] of sigma(s) = -a1 atan(a2 s + a3)
     position_clf(x, v, xd, vd, ad, *, m, k1, eps1) -> PositionClf(V, LfV, LgV (3,))    eq. (14)
+    position_cbf_batch(x, v, obstacles (N, 12), *, m, beta, alpha1, alpha2)
+        -> PositionCbf(h, h_dot, A (N, 3), c): exponential CBF of m v' = f on
+           h0 = |x - x_o|^2 - beta b, row A . f + c >= 0 (symbolic/position_barrier.py)
+    speed_cbf(v, *, m, v_max, alpha) -> SpeedCbf(h, A (3,), c): h_v = v_max^2 - |v|^2
     attitude_clf_eq15(R, Omega, R_c, Omega_c, Omega_c_dot, *, J, K2, eps2)           eq. (15)
     attitude_clf_eq3(R, Omega, R_c, Omega_c, Omega_c_dot, *, J, kR, eps2)            eq. (3)
         -> AttitudeClf(V, LfV, LgV (3,), e_R (3,), e_Omega (3,)),  V' = LfV + LgV . M
@@ -39,9 +43,11 @@ CbfTerms = _c.CbfTerms
 PositionClf = _c.PositionClf
 AttitudeClf = _c.AttitudeClf
 AttitudeCommand = _c.AttitudeCommand
+PositionCbf = _c.PositionCbf
+SpeedCbf = _c.SpeedCbf
 
 NAMES = (
-    "cbf_terms", "cbf_terms_batch", "position_clf", "attitude_clf_eq15", "attitude_clf_eq3",
+    "cbf_terms", "cbf_terms_batch", "position_clf", "position_cbf_batch", "speed_cbf", "attitude_clf_eq15", "attitude_clf_eq3",
     "attitude_command", "dynamics_rhs", "rk4_step",
 )
 BACKENDS = ("compiled", "casadi")
@@ -88,6 +94,8 @@ _active = _select()
 cbf_terms = _active.cbf_terms
 cbf_terms_batch = _active.cbf_terms_batch
 position_clf = _active.position_clf
+position_cbf_batch = _active.position_cbf_batch
+speed_cbf = _active.speed_cbf
 attitude_clf_eq15 = _active.attitude_clf_eq15
 attitude_clf_eq3 = _active.attitude_clf_eq3
 attitude_command = _active.attitude_command

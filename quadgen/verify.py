@@ -200,6 +200,14 @@ def random_cases(n, seed=0, n_obstacles=5):
     c.f_star[i7, :2] = rng.normal(0, 30, (np.count_nonzero(i7), 2))
     c.yaw = rng.uniform(-np.pi, np.pi, n)
     c.yaw[fl == 6] = 0.0
+
+    # position-level barriers (separate stream: the draws above are unchanged)
+    r2 = np.random.default_rng(seed + 7919)
+    c.beta_p = r2.uniform(1.05, 3.0, n)
+    c.alpha1 = r2.uniform(0.1, 10.0, n)
+    c.alpha2 = r2.uniform(0.1, 10.0, n)
+    c.v_max = r2.uniform(0.2, 5.0, n)
+    c.alpha_v = r2.uniform(0.1, 20.0, n)
     return c
 
 
@@ -403,6 +411,34 @@ def _eval_position(be, c, x, v, xd, vd):
     return out
 
 
+def _eval_position_cbf(be, c, x, v, obstacles):
+    """position_cbf_batch outputs (n, K) (A (n, K, 3)) at positions/velocities x, v (n, 3)."""
+    n, K = c.n, c.n_obstacles
+    out = dict(h=np.empty((n, K)), h_dot=np.empty((n, K)), A=np.empty((n, K, 3)), c=np.empty((n, K)))
+    for i in range(n):
+        t = be.position_cbf_batch(np.ascontiguousarray(x[i]), np.ascontiguousarray(v[i]),
+                                  np.ascontiguousarray(obstacles[i]), m=float(c.m[i]), beta=float(c.beta_p[i]),
+                                  alpha1=float(c.alpha1[i]), alpha2=float(c.alpha2[i]))
+        for k in out:
+            out[k][i] = getattr(t, k)
+    return out
+
+
+def _eval_speed_cbf(be, c, v):
+    out = dict(h=np.empty(c.n), A=np.empty((c.n, 3)), c=np.empty(c.n))
+    for i in range(c.n):
+        t = be.speed_cbf(np.ascontiguousarray(v[i]), m=float(c.m[i]), v_max=float(c.v_max[i]),
+                         alpha=float(c.alpha_v[i]))
+        out["h"][i], out["A"][i], out["c"][i] = t.h, t.A, t.c
+    return out
+
+
+def _flow_virtual(c, t):
+    """(x, v, obstacles) after time t of m v' = f (f = c.f fixed) and the obstacle flow."""
+    x, v, _, _ = flow_position(c, t)
+    return x, v, flow_obstacles(c, t)
+
+
 def _eval_attitude(be, name, c, R, W, Rc, Wc):
     n = c.n
     out = types.SimpleNamespace(V=np.empty(n), LfV=np.empty(n), LgV=np.empty((n, 3)),
@@ -487,6 +523,30 @@ def fd_checks(c, be=None, hs=H_GRID, dt_grid=DT_GRID, single=True):
     rows.append(fd_summary("position_clf", "FD dV/dt = LfV + LgV.f", hs, [e[0] for e in ers],
                            [e[1] for e in ers]))
 
+    # -- position-level barriers along m v' = f and the obstacle flow
+    q0 = _eval_position_cbf(be, c, c.x, c.v, c.obstacles)
+    d = _central(lambda t: _eval_position_cbf(be, c, *_flow_virtual(c, t)), hs)
+    ers = [errors(di["h"], q0["h_dot"], 2, FD_REL_FLOOR) for di in d]
+    rows.append(fd_summary("position_cbf_batch", "FD dh0/dt = h_dot", hs, [e[0] for e in ers],
+                           [e[1] for e in ers]))
+    a1, a2 = c.alpha1[:, None], c.alpha2[:, None]
+    psi1 = lambda o: o["h_dot"] + a1 * o["h"]  # noqa: E731
+    target = np.einsum("nki,ni->nk", q0["A"], c.f) + q0["c"] - a2 * psi1(q0)
+    ers = []
+    for h in hs:
+        pp = _eval_position_cbf(be, c, *_flow_virtual(c, h))
+        pm = _eval_position_cbf(be, c, *_flow_virtual(c, -h))
+        ers.append(errors((psi1(pp) - psi1(pm)) / (2 * h), target, 2, FD_REL_FLOOR))
+    rows.append(fd_summary("position_cbf_batch", "FD dpsi1/dt = A.f + c - alpha2 psi1", hs,
+                           [e[0] for e in ers], [e[1] for e in ers]))
+    # speed barrier along m v' = f(t) with f(0) = f and a non-zero jerk (under a constant f, h_v
+    # is quadratic in t and the central difference would be exact: no slope to see)
+    s0 = _eval_speed_cbf(be, c, c.v)
+    acc, jerk = c.f / c.m[:, None], np.roll(c.f, 1, axis=1) / c.m[:, None]
+    d = _central(lambda t: _eval_speed_cbf(be, c, c.v + acc * t + 0.5 * jerk * t * t)["h"], hs)
+    ers = [errors(di, np.sum(s0["A"] * c.f, 1), 1, FD_REL_FLOOR) for di in d]
+    rows.append(fd_summary("speed_cbf", "FD dh_v/dt = A.f", hs, [e[0] for e in ers], [e[1] for e in ers]))
+
     # -- attitude CLFs along R, Omega (fixed M) and R_c, Omega_c
     for name in ("attitude_clf_eq15", "attitude_clf_eq3"):
         a0 = _eval_attitude(be, name, c, c.R, c.Omega, c.R_c, c.Omega_c)
@@ -533,6 +593,7 @@ def _compare_fields(kernel, check, got, ref, names, case_ndim, tol):
 
 CBF_FIELDS = ("s", "g_hat", "g_hat_dot", "h", "Gamma1", "Gamma2", "Gamma3")
 ATT_FIELDS = ("V", "LfV", "LgV", "e_R", "e_Omega")
+PCBF_FIELDS = ("h", "h_dot", "A", "c")
 
 
 def closed_form_checks(c, be=None, single=True):
@@ -554,6 +615,13 @@ def closed_form_checks(c, be=None, single=True):
     pr = cf.position_clf(c.x, c.v, c.xd, c.vd, c.ad, m=c.m, k1=c.k1, eps1=c.eps1)
     rows.append(_compare_fields("position_clf", "closed form (DESIGN §4)", vars(p), vars(pr),
                                 ("V", "LfV", "LgV"), 1, CF_TOL))
+
+    q = _eval_position_cbf(be, c, c.x, c.v, c.obstacles)
+    qr = cf.position_cbf_batch(c.x, c.v, c.obstacles, m=c.m, beta=c.beta_p, alpha1=c.alpha1, alpha2=c.alpha2)
+    rows.append(_compare_fields("position_cbf_batch", "closed form", q, vars(qr), PCBF_FIELDS, 2, CF_TOL))
+    q = _eval_speed_cbf(be, c, c.v)
+    qr = cf.speed_cbf(c.v, m=c.m, v_max=c.v_max, alpha=c.alpha_v)
+    rows.append(_compare_fields("speed_cbf", "closed form", q, vars(qr), ("h", "A", "c"), 1, CF_TOL))
 
     a = _eval_attitude(be, "attitude_clf_eq15", c, c.R, c.Omega, c.R_c, c.Omega_c)
     ar = cf.attitude_clf_eq15(c.R, c.Omega, c.R_c, c.Omega_c, c.Omega_c_dot, J=c.J, K2=c.K2, eps2=c.eps2)
@@ -619,6 +687,11 @@ def backend_checks(c, n=None):
                                 vars(_eval_position(comp, c, c.x, c.v, c.xd, c.vd)),
                                 vars(_eval_position(cas, c, c.x, c.v, c.xd, c.vd)), ("V", "LfV", "LgV"), 1,
                                 BACKEND_TOL))
+    rows.append(_compare_fields("position_cbf_batch", "compiled vs casadi",
+                                _eval_position_cbf(comp, c, c.x, c.v, c.obstacles),
+                                _eval_position_cbf(cas, c, c.x, c.v, c.obstacles), PCBF_FIELDS, 2, BACKEND_TOL))
+    rows.append(_compare_fields("speed_cbf", "compiled vs casadi", _eval_speed_cbf(comp, c, c.v),
+                                _eval_speed_cbf(cas, c, c.v), ("h", "A", "c"), 1, BACKEND_TOL))
     for name in ("attitude_clf_eq15", "attitude_clf_eq3"):
         rows.append(_compare_fields(name, "compiled vs casadi",
                                     vars(_eval_attitude(comp, name, c, c.R, c.Omega, c.R_c, c.Omega_c)),

@@ -8,6 +8,7 @@ import casadi as ca
 from . import attitude_command as _cmd
 from . import barrier as _bar
 from . import clf as _clf
+from . import position_barrier as _pbar
 from . import quadrotor as _quad
 from .so3 import mat_from_rowmajor
 
@@ -33,6 +34,14 @@ def _cbf(X, obstacle, sig, m, J, g, beta, gamma):
 
 def _position(x, v, xd, vd, ad, m, k1, eps1):
     return _clf.position_clf(x, v, xd, vd, ad, m, k1, eps1)
+
+
+def _pcbf(x, v, obstacle, m, beta, alpha1, alpha2):
+    return _pbar.position_cbf(x, v, obstacle, m, beta, alpha1, alpha2)
+
+
+def _vcbf(v, m, v_max, alpha):
+    return _pbar.speed_cbf(v, m, v_max, alpha)
 
 
 def _eq15(R, Omega, Rc, Wc, dWc, J, K2, eps2):
@@ -71,6 +80,13 @@ def kernels():
             "position_clf",
             [("x", 3), ("v", 3), ("xd", 3), ("vd", 3), ("ad", 3), ("m", 1), ("k1", 1), ("eps1", 1)],
             _position, ("V", "LfV", "LgV"))),
+        ("position_cbf", _function(
+            "position_cbf",
+            [("x", 3), ("v", 3), ("obstacle", _pbar.NO), ("m", 1), ("beta", 1), ("alpha1", 1),
+             ("alpha2", 1)],
+            _pcbf, ("h", "h_dot", "A", "c"))),
+        ("speed_cbf", _function(
+            "speed_cbf", [("v", 3), ("m", 1), ("v_max", 1), ("alpha", 1)], _vcbf, ("h", "A", "c"))),
         ("attitude_clf_eq15", _function(
             "attitude_clf_eq15", ATT_IN + [("K2", 9), ("eps2", 1)], _eq15, ATT_OUT)),
         ("attitude_clf_eq3", _function(

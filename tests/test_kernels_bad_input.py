@@ -41,6 +41,9 @@ def good():
                          [v3(0.1, 0.2, 1.5), v3(0.3, 0.0, 0.1), v3(0.0, 0.0, 1.5), v3(0.0, 0.75, 0.0),
                           v3(0.0, 0.0, 0.0)],
                          dict(m=0.52, k1=4.0, eps1=0.3)),
+        "position_cbf_batch": (["x", "v", "obstacles"], [v3(0.1, 0.2, 1.5), v3(0.3, 0.0, 0.1), obs.copy()],
+                               dict(m=0.52, beta=1.5, alpha1=2.0, alpha2=2.0)),
+        "speed_cbf": (["v"], [v3(0.3, 0.0, 0.1)], dict(m=0.52, v_max=1.5, alpha=5.0)),
         "attitude_clf_eq15": (["R", "Omega", "R_c", "Omega_c", "Omega_c_dot"],
                               [R0.copy(), v3(0.2, -0.1, 0.4), np.eye(3), v3(0.0, 0.1, 0.0), v3(0.0, 0.0, 0.1)],
                               dict(J=J0.copy(), K2=np.array([0.01, 0.01, 0.02]), eps2=1e-3)),
@@ -225,6 +228,25 @@ def test_positive_parameters():
         expect_error("rk4_step", "dt", dt, ValueError)
     for kR in (0.0, -1.0):
         expect_error("attitude_clf_eq3", "kR", kR, ValueError)
+
+
+def test_position_barrier_domain():
+    pnames, pos, kw = good()["position_cbf_batch"]
+    for b in (0.0, -0.5):
+        pos[2][1, 9] = b
+        with pytest.raises(ValueError, match=r"obstacles\[1, 9\]"):
+            call("position_cbf_batch", pos, kw)
+    for key in ("m", "beta"):
+        for bad in (0.0, -1.0):
+            expect_error("position_cbf_batch", key, bad, ValueError)
+    for key in ("m", "v_max"):
+        for bad in (0.0, -1.0):
+            expect_error("speed_cbf", key, bad, ValueError)
+    for n in (0, 1, 5):  # any number of rows, including none
+        r = K.position_cbf_batch(pos[0], pos[1], np.tile(good()["position_cbf_batch"][1][2][:1], (n, 1)), **kw)
+        assert r.h.shape == r.h_dot.shape == r.c.shape == (n,) and r.A.shape == (n, 3)
+    with pytest.raises(ValueError, match="'obstacles'"):
+        K.position_cbf_batch(pos[0], pos[1], np.zeros((2, 11)), **kw)
 
 
 def test_batch_sigma_rows_must_match():

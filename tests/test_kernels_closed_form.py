@@ -22,8 +22,8 @@ def _rel(got, ref):
 
 def test_all_kernels_match_closed_form_on_1000_states(cases_1000, compiled):
     rows = verify.closed_form_checks(cases_1000, compiled)
-    assert {r.kernel for r in rows} >= {"cbf_terms", "cbf_terms_batch", "position_clf", "attitude_clf_eq15",
-                                         "attitude_clf_eq3", "attitude_command", "dynamics_rhs", "rk4_step"}
+    assert {r.kernel for r in rows} >= {"cbf_terms", "cbf_terms_batch", "position_clf", "position_cbf_batch",
+                                         "speed_cbf", "attitude_clf_eq15", "attitude_clf_eq3", "attitude_command", "dynamics_rhs", "rk4_step"}
     bad = [r for r in rows if not r.passed]
     assert not bad, bad
     for r in rows:
