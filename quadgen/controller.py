@@ -2,7 +2,8 @@
 
 One tick of :meth:`SequentialController.step`::
 
-    position QP (closed form)  →  f*  →  T = f* + m g e3 (tilt-limited)  →  F_c, R_c
+    position QP (closed form)  →  f*  →  position barriers (projection if a row is violated)
+    →  T = f* + m g e3 (tilt-limited)  →  F_c, R_c
     Ω_c, Ω̇_c (attitude_reference.CommandRate)  →  attitude CLF V_R, LfV, LgV
     CBF terms of every reported obstacle (one batched kernel call)  →  keep ≤ max_obstacles
     orientation QP on the persistent OSQP workspace  →  F, M  →  clip  →  verify rows
@@ -39,7 +40,8 @@ Every returned command is finite, 0 ≤ F ≤ F_max and |M_i| ≤ M_max,i; ``cmd
 in ``info`` are fresh each tick. ``info`` holds F_c, R_c, Omega_c, Omega_c_dot, f_star, V_x, V_R,
 V_R_dot, delta (the CLF relaxation the returned torque needs), e_R, e_Omega, h, rows, slack
 (per kept obstacle), kept, dropped, touching, h_negative, iterations, solve_time, solver_status
-(``'closed_form'`` when OSQP was not needed).
+(``'closed_form'`` when OSQP was not needed), position_cbf_active, position_cbf_feasible, and
+h_position (per input obstacle) / h_speed when the position barriers are on.
 
 Bad inputs (documented behaviour, tested in tests/test_controller_inputs.py)
 ---------------------------------------------------------------------------
@@ -61,6 +63,22 @@ Design choices (numbers from this machine; see the issue-3 closing note)
 * Position QP: the closed form (exact). ``position.solver = "osqp"`` solves the same QP on a
   persistent workspace, agrees to 3e-10, and takes 39 µs against 1.5 µs; it is kept as the
   test oracle and an option.
+* Position-level barriers (not in the paper; ``position.cbf = "none"`` is the paper's scheme).
+  Per sensed obstacle an exponential CBF row of the virtual system m v' = f on
+  h0 = ‖x − x_o‖² − β_p b (β_p = 1.5, roots −2, −2) and one speed row on v_max² − ‖v‖²
+  (v_max = 2 m/s, rate 5), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
+  tracking force of the position QP is kept when it satisfies every row (most ticks); otherwise it
+  is replaced by its Q-projection onto the rows (:func:`~quadgen.position_qp.project_halfspaces`:
+  active set, NNLS least-distance fallback), which relaxes the position CLF — tracking yields to
+  safety — and ``info['position_cbf_active']`` is set (``info['position_cbf_feasible']`` False if
+  the rows have no common point). Why: the orientation-level barrier alone acts on a newly
+  sensed obstacle mostly through thrust (Γ1 F) — it cannot command the tilt needed to brake,
+  because tilting is the position loop's job — and on static seeds 0–99 it went 'relaxed' and
+  collided on 7 seeds ([14, 35, 63, 74, 90, 94, 95], worst −0.31 m). With f* braking/steering
+  at the position level: static seeds 0–199 and dynamic 0–199 collision-free (see the issue-5
+  note for the numbers). The speed row exists because the one remaining failure (static 94) was
+  the vehicle catching up at 2.6 m/s after a detour and sensing a sphere with ĥ < 0 (Remark 4
+  asks for a bounded entry velocity); the cap is only felt when tracking error is large.
 * Orientation QP: OSQP, one workspace, fixed sparsity for ``max_obstacles`` rows. When the exact
   CBF-free optimum (:func:`~quadgen.orientation_qp.clf_box_solution`) already satisfies every
   CBF row it is the QP's unique optimum and OSQP is skipped (``solver.inactive_shortcut``);
@@ -92,7 +110,7 @@ from . import kernels
 from .attitude_reference import CommandRate
 from .orientation_qp import OrientationQP, clf_box_solution
 from .params import Params, sigma_rows
-from .position_qp import make_position_qp, thrust_vector_limit
+from .position_qp import make_position_qp, project_halfspaces, thrust_vector_limit
 from .types import Command, State, obstacle_rows
 
 __all__ = ["SequentialController", "ROW_TOL"]
@@ -151,6 +169,14 @@ class SequentialController:
         self._barrier = bar
         self._lambda2 = float(att.lambda2)
         self._pos_qp = make_position_qp(params)
+        self._pcbf = pos.cbf == "ecbf"
+        self._pcbf_beta = float(pos.cbf_beta)
+        self._pcbf_a1, self._pcbf_a2 = float(pos.cbf_alpha1), float(pos.cbf_alpha2)
+        self._Qinv_pos = np.linalg.inv(np.asarray(pos.Q, dtype=float))
+        self._v_max = float(pos.v_max)
+        self._k_pcbf = k.position_cbf_batch
+        self._k_vcbf = k.speed_cbf
+        self._v_alpha = float(pos.v_alpha)
         self._oqp = OrientationQP(params)
         self._Fs = self._oqp.Fs
         self._Fs2 = self._Fs * self._Fs
@@ -215,6 +241,28 @@ class SequentialController:
         # ---------------- position level
         pc = self._k_pos(x, v, ref.x, ref.v, ref.a, m=m, k1=self.k1, eps1=self.eps1)
         f_star, pos_active, pos_feasible = self._pos_qp.solve(pc.V, pc.LfV, pc.LgV, ref.a)
+        n_in = rows.shape[0]
+        pcbf_active = False
+        pcbf_feasible = True
+        if self._pcbf:
+            # position-level barriers of m v' = f (symbolic/position_barrier.py): rows A f + c ≥ 0;
+            # f* is kept when it satisfies them (the usual case), else projected onto them
+            PA = Pc = None
+            if n_in:
+                pb = self._k_pcbf(x, v, rows, m=m, beta=self._pcbf_beta, alpha1=self._pcbf_a1,
+                                  alpha2=self._pcbf_a2)
+                PA, Pc = pb.A, pb.c
+                info["h_position"] = pb.h
+            if self._v_max > 0.0:
+                sb = self._k_vcbf(v, m=m, v_max=self._v_max, alpha=self._v_alpha)
+                info["h_speed"] = sb.h
+                if PA is None:
+                    PA, Pc = sb.A.reshape(1, 3), np.array([sb.c])
+                else:
+                    PA, Pc = np.vstack((PA, sb.A)), np.append(Pc, sb.c)
+            if PA is not None and float((PA @ f_star + Pc).min()) < 0.0:
+                f_star, pcbf_feasible = project_halfspaces(f_star, self._Qinv_pos, PA, Pc)
+                pcbf_active = True
         fx, fy, fz = f_star.tolist()
         Tx, Ty, Tz, limited = thrust_vector_limit(fx, fy, fz + mg, m, g, self._tan_tilt)
         Tn2 = Tx * Tx + Ty * Ty + Tz * Tz
@@ -234,7 +282,6 @@ class SequentialController:
         LgV = at.LgV
         clf_rhs = -(at.LfV + self.eta2 * at.V)
         # ---------------- barriers
-        n_in = rows.shape[0]
         kept = None
         if n_in:
             b = rows[:, 9]
@@ -341,6 +388,7 @@ class SequentialController:
         info.update(
             F_c=F_c, R_c=R_c, Omega_c=Wc, Omega_c_dot=Wcd, f_star=f_star, tilt_limited=limited,
             position_constraint_active=pos_active, position_feasible=pos_feasible,
+            position_cbf_active=pcbf_active, position_cbf_feasible=pcbf_feasible,
             V_x=pc.V, V_R=at.V, V_R_dot=V_R_dot, delta=delta, e_R=at.e_R, e_Omega=at.e_Omega,
             h=h, rows=row, slack=slack, kept=(np.arange(k) if kept is None else kept),
             touching=touching, h_negative=hneg, n_obstacles=n_in,

@@ -4,7 +4,9 @@ A :class:`Params` holds six sections, one per TOML table::
 
     [vehicle]   m, J, g, F_max, M_max                      paper eq. (5), §6
     [sensing]   range, mode ("center" | "surface")         paper A.3
-    [position]  k1, eps1, eta1, Q, solver, max_tilt_deg    eq. (14), position-level QP
+    [position]  k1, eps1, eta1, Q, solver, max_tilt_deg,   eq. (14), position-level QP,
+                cbf, cbf_beta, cbf_alpha1, cbf_alpha2,     position-level barriers (not in
+                v_max, v_alpha                             the paper; cbf = "none" = paper)
     [attitude]  clf ("eq15" | "eq3"), K2, kR, eps2, eta2,  eq. (15) / eq. (3), orientation QP
                 lambda1, lambda2, omega_c, omega_c_tau
     [barrier]   beta, gamma, gamma_B, a, sigma_rule,       eqs. (6), (10), (11); σ of §6
@@ -174,6 +176,15 @@ class PositionGains(_Section):
     ``solver``: "closed_form" (default, exact and ~50x faster) or "osqp". ``max_tilt_deg``:
     the commanded thrust vector f* + m g e3 is kept within this angle of e3 (and its vertical
     component ≥ 5 % of m g) before R_c is formed; 0 disables the limit (the paper has none).
+
+    Position-level barriers (not in the paper; ``symbolic/position_barrier.py``). ``cbf``:
+    "ecbf" (default) adds, per sensed obstacle, the exponential CBF row of the virtual system
+    m v' = f on h0 = ‖x − x_o‖² − ``cbf_beta`` b (roots −``cbf_alpha1``, −``cbf_alpha2``), and
+    the speed row on h_v = ``v_max``² − ‖v‖² (rate ``v_alpha``; ``v_max = 0`` disables it). f* is
+    the tracking-QP solution when it satisfies every row, else its Q-projection onto the rows (the
+    CLF is then relaxed: tracking yields to safety at the position level too). "none" is the
+    paper's scheme: the only barrier is the orientation-level one. Measured (static seeds 0–199):
+    see the controller module docstring.
     """
 
     k1: float = 4.0
@@ -182,6 +193,12 @@ class PositionGains(_Section):
     Q: np.ndarray = field(default_factory=lambda: np.eye(3))
     solver: str = "closed_form"
     max_tilt_deg: float = 60.0
+    cbf: str = "ecbf"
+    cbf_beta: float = 1.5
+    cbf_alpha1: float = 2.0
+    cbf_alpha2: float = 2.0
+    v_max: float = 2.0
+    v_alpha: float = 5.0
 
     def __post_init__(self):
         t = "position"
@@ -194,10 +211,21 @@ class PositionGains(_Section):
         if v >= 90.0:
             _fail(t, "max_tilt_deg", f"must be < 90 (or 0 to disable), got {v}")
         object.__setattr__(self, "max_tilt_deg", v)
+        _choice(t, "cbf", self.cbf, ("ecbf", "none"))
+        cb = _pos(t, "cbf_beta", self.cbf_beta)
+        if cb <= 1.0:
+            _fail(t, "cbf_beta", f"must be > 1 (the position barrier ‖r‖² ≥ cbf_beta b must exclude the ball), got {cb}")
+        object.__setattr__(self, "cbf_beta", cb)
+        object.__setattr__(self, "cbf_alpha1", _pos(t, "cbf_alpha1", self.cbf_alpha1))
+        object.__setattr__(self, "cbf_alpha2", _pos(t, "cbf_alpha2", self.cbf_alpha2))
+        object.__setattr__(self, "v_max", _pos(t, "v_max", self.v_max, strict=False))
+        object.__setattr__(self, "v_alpha", _pos(t, "v_alpha", self.v_alpha))
 
     def to_dict(self):
         return dict(k1=self.k1, eps1=self.eps1, eta1=self.eta1, Q=_mat_out(self.Q), solver=self.solver,
-                    max_tilt_deg=self.max_tilt_deg)
+                    max_tilt_deg=self.max_tilt_deg, cbf=self.cbf, cbf_beta=self.cbf_beta,
+                    cbf_alpha1=self.cbf_alpha1, cbf_alpha2=self.cbf_alpha2, v_max=self.v_max,
+                    v_alpha=self.v_alpha)
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-__all__ = ["ClosedFormPositionQP", "OsqpPositionQP", "thrust_vector_limit", "make_position_qp"]
+__all__ = ["ClosedFormPositionQP", "OsqpPositionQP", "thrust_vector_limit", "make_position_qp", "project_halfspaces"]
 
 
 class ClosedFormPositionQP:
@@ -112,3 +112,65 @@ def thrust_vector_limit(Tx, Ty, Tz, m, g, tan_max_tilt):
         Tx, Ty = Tx * k, Ty * k
         limited = True
     return Tx, Ty, Tz, limited
+
+
+def project_halfspaces(f0, Qinv, A, c, tol=1e-9, max_iter=8):
+    """Exact solution of ``min ½ (f − f0)ᵀ Q (f − f0)  s.t.  A f + c ≥ 0`` (rows of A (k, 3)).
+
+    Fast path: a few passes of a primal-dual active set (add the most violated row, solve the
+    projection onto the active rows A_S Q⁻¹ A_Sᵀ λ = −(A_S f0 + c_S), drop negative multipliers);
+    its point is returned only if it satisfies the KKT conditions (every row holds, λ ≥ 0), in
+    which case it is the unique optimum. Otherwise the problem is solved as a least-distance
+    program (Lawson & Hanson, ch. 23) through scipy's NNLS, which also decides infeasibility.
+    Returns ``(f, feasible)``; when the rows have no common point, ``f`` is the fast path's last
+    iterate and ``feasible`` is False (the caller reports the position barrier as relaxed).
+    """
+    f = f0
+    S = []
+    for _ in range(max_iter):
+        viol = A @ f + c
+        j = int(np.argmin(viol))
+        if viol[j] >= -tol:
+            return f, True
+        if j in S or len(S) >= 3:
+            break
+        S.append(j)
+        ok = False
+        while S:
+            AS = A[S]
+            W = AS @ Qinv
+            G = W @ AS.T
+            try:
+                lam = np.linalg.solve(G, -(AS @ f0 + c[S]))
+            except np.linalg.LinAlgError:
+                break
+            if not np.all(np.isfinite(lam)):
+                break
+            neg = int(np.argmin(lam))
+            if lam[neg] < 0.0:
+                S.pop(neg)
+                continue
+            f = f0 + lam @ W
+            ok = True
+            break
+        if not ok:
+            break
+    return _ldp_projection(f0, Qinv, A, c, f, tol)
+
+
+def _ldp_projection(f0, Qinv, A, c, f_last, tol):
+    from scipy.optimize import nnls
+
+    C = np.linalg.cholesky(Qinv)          # f = f0 + C z  ⇒  ½‖f − f0‖²_Q = ½‖z‖²
+    G = A @ C
+    h = -(A @ f0 + c)                      # rows G z ≥ h
+    E = np.vstack((G.T, h))
+    e = np.zeros(4)
+    e[3] = 1.0
+    u, _ = nnls(E, e, maxiter=50 * E.shape[1])
+    r = E @ u - e
+    if not abs(r[3]) > 1e-12:
+        return f_last, False               # infeasible rows (Lawson & Hanson, Thm 23.4)
+    z = -r[:3] / r[3]
+    f = f0 + C @ z
+    return f, bool((A @ f + c).min() >= -1e-7 * (1.0 + np.abs(c).max()))

@@ -73,6 +73,12 @@ def test_with_overrides_is_new_and_validated():
     ({"sensing": {"mode": "lidar"}}, r"\[sensing\] mode"),
     ({"sensing": {"range": float("nan")}}, r"\[sensing\] range: must be finite"),
     ({"position": {"max_tilt_deg": 95.0}}, r"\[position\] max_tilt_deg"),
+    ({"position": {"cbf": "cbf2"}}, r"\[position\] cbf: must be one of"),
+    ({"position": {"cbf_beta": 1.0}}, r"\[position\] cbf_beta: must be > 1"),
+    ({"position": {"cbf_alpha1": 0.0}}, r"\[position\] cbf_alpha1: must be > 0"),
+    ({"position": {"cbf_alpha2": -1.0}}, r"\[position\] cbf_alpha2: must be > 0"),
+    ({"position": {"v_max": -1.0}}, r"\[position\] v_max: must be >= 0"),
+    ({"position": {"v_alpha": 0.0}}, r"\[position\] v_alpha: must be > 0"),
 ])
 def test_validation_messages(overrides, pattern):
     with pytest.raises(ParamsError, match=pattern):

@@ -1,0 +1,102 @@
+"""The position-level barriers (symbolic/position_barrier.py) in the position QP.
+
+* ``project_halfspaces`` is the exact projection: against scipy SLSQP on random row sets;
+* an obstacle dead ahead: f* brakes (f*·r̂ > 0 pushes away), the exponential-CBF row holds on the
+  returned f*, and the paper-pure mode (``position.cbf = "none"``) keeps the tracking force;
+* the speed barrier caps the commanded acceleration along v when |v| ≥ v_max;
+* in closed loop, static seed 14 (a collision of the paper-pure scheme) is flown with clearance.
+"""
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from quadgen import closed_form as cf
+from quadgen import sim
+from quadgen.controller import SequentialController
+from quadgen.params import Params
+from quadgen.position_qp import project_halfspaces
+from quadgen.types import Reference, State
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_projection_matches_slsqp(seed):
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(1, 8))
+    A = rng.normal(size=(k, 3))
+    c = rng.normal(size=k) * 3.0
+    f0 = rng.normal(size=3) * 3.0
+    Qd = rng.uniform(0.5, 2.0, 3)
+    Q = np.diag(Qd)
+    f, ok = project_halfspaces(f0, np.diag(1.0 / Qd), A, c)
+    res = minimize(lambda z: 0.5 * (z - f0) @ Q @ (z - f0), f0, jac=lambda z: Q @ (z - f0),
+                   constraints=[{"type": "ineq", "fun": lambda z: A @ z + c, "jac": lambda z: A}],
+                   method="SLSQP", options=dict(ftol=1e-14, maxiter=500))
+    if res.success and np.all(A @ res.x + c >= -1e-8):
+        assert ok
+        assert np.all(A @ f + c >= -1e-8)
+        cost = 0.5 * (f - f0) @ Q @ (f - f0)
+        assert cost <= res.fun + 1e-7 * (1 + abs(res.fun))
+        np.testing.assert_allclose(f, res.x, atol=1e-5)
+
+
+def test_projection_reports_infeasible_rows():
+    A = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
+    c = np.array([-1.0, -1.0])  # f_x ≥ 1 and f_x ≤ −1
+    f, ok = project_halfspaces(np.zeros(3), np.eye(3), A, c)
+    assert not ok and np.all(np.isfinite(f))
+
+
+def _head_on(params):
+    ctl = SequentialController(params)
+    st = State(x=np.array([0.0, 0.0, 1.5]), v=np.array([0.0, 1.0, 0.0]), R=np.eye(3), Omega=np.zeros(3))
+    ref = Reference(x=np.array([0.0, 1.0, 1.5]), v=np.array([0.0, 1.0, 0.0]), a=np.zeros(3), yaw=0.0)
+    rows = np.zeros((1, 12))
+    rows[0, 0:3] = [0.0, 1.8, 1.5]  # 0.8 m from a sphere of radius 1 ahead, closing at 1 m/s
+    rows[0, 9] = 1.0
+    return ctl, ctl.step(0.0, st, ref, rows), st, rows
+
+
+def test_position_barrier_brakes_before_the_obstacle():
+    p = Params.paper()
+    ctl, cmd, st, rows = _head_on(p)
+    info = cmd.info
+    assert info["position_cbf_active"] and info["position_cbf_feasible"]
+    f = info["f_star"]
+    assert f[1] < -0.5  # brakes (decelerates along −y, away from the sphere)
+    pc = p.position
+    terms = cf.position_cbf_batch(st.x, st.v, rows, m=p.vehicle.m, beta=pc.cbf_beta, alpha1=pc.cbf_alpha1,
+                                  alpha2=pc.cbf_alpha2)
+    assert float(terms.A[0] @ f + terms.c[0]) >= -1e-9  # the ψ2 row holds on the returned f*
+    # the paper-pure scheme keeps the tracking force (no braking at the position level)
+    _, cmd0, _, _ = _head_on(p.with_overrides({"position": {"cbf": "none"}}))
+    assert not cmd0.info["position_cbf_active"]
+    assert cmd0.info["f_star"][1] > f[1] + 0.5
+
+
+def test_speed_barrier_caps_acceleration_along_velocity():
+    p = Params.paper()
+    ctl = SequentialController(p)
+    vmax = p.position.v_max
+    st = State(x=np.array([0.0, 0.0, 1.5]), v=np.array([0.0, 1.1 * vmax, 0.0]), R=np.eye(3), Omega=np.zeros(3))
+    ref = Reference(x=np.array([0.0, 5.0, 1.5]), v=np.array([0.0, 3.0, 0.0]), a=np.zeros(3), yaw=0.0)
+    cmd = ctl.step(0.0, st, ref, np.zeros((0, 12)))
+    f = cmd.info["f_star"]
+    hv = vmax ** 2 - st.v @ st.v
+    assert -2.0 / p.vehicle.m * st.v @ f + p.position.v_alpha * hv >= -1e-9
+    assert f[1] < 0.0  # slows down although the reference is 5 m ahead
+
+
+def test_closed_loop_static_seed_14_paper_mode_collides_position_barrier_does_not():
+    """Static seed 14: obstacle 35 (radius 0.9) dead ahead at flight height, first sensed 1.1 m
+    from its surface. The paper-pure scheme (orientation-level barrier only) acts through thrust,
+    goes 'relaxed' and flies in; with the position barrier f* brakes and steers in time."""
+    from quadgen import scenario
+
+    sc = scenario.load("static")
+    paper = SequentialController(sc.params().with_overrides({"position": {"cbf": "none"}}))
+    r0 = sim.run(sc, seed=14, controller=paper)
+    assert r0.summary["collided"] and r0.summary["min_clearance_m"] < 0.0
+    r1 = sim.run(sc, seed=14)
+    assert not r1.summary["collided"]
+    assert r1.summary["min_clearance_m"] > 0.1
+    assert r1.summary["fallback_steps"] == 0
