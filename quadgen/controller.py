@@ -66,7 +66,7 @@ Design choices (numbers from this machine; see the issue-3 closing note)
 * Position-level barriers (not in the paper; ``position.cbf = "none"`` is the paper's scheme).
   Per sensed obstacle an exponential CBF row of the virtual system m v' = f on
   h0 = ‖x − x_o‖² − β_p b (β_p = 1.5, roots −2, −2) and one speed row on v_max² − ‖v‖²
-  (v_max = 2 m/s, rate 5), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
+  (v_max = 1.2 m/s, rate 5), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
   tracking force of the position QP is kept when it satisfies every row (most ticks); otherwise it
   is replaced by its Q-projection onto the rows (:func:`~quadgen.position_qp.project_halfspaces`:
   active set, NNLS least-distance fallback), which relaxes the position CLF — tracking yields to
@@ -75,10 +75,14 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   sensed obstacle mostly through thrust (Γ1 F) — it cannot command the tilt needed to brake,
   because tilting is the position loop's job — and on static seeds 0–99 it went 'relaxed' and
   collided on 7 seeds ([14, 35, 63, 74, 90, 94, 95], worst −0.31 m). With f* braking/steering
-  at the position level: static seeds 0–199 and dynamic 0–199 collision-free (see the issue-5
-  note for the numbers). The speed row exists because the one remaining failure (static 94) was
-  the vehicle catching up at 2.6 m/s after a detour and sensing a sphere with ĥ < 0 (Remark 4
-  asks for a bounded entry velocity); the cap is only felt when tracking error is large.
+  at the position level the static and dynamic sweeps are collision-free (issue-5 note).
+  The speed row: the remaining failures (static 94 at 2.6 m/s, static 151 at 1.9 m/s) were the
+  vehicle catching up after a detour and sensing a sphere with ĥ < 0 on first detection, where the
+  cubic γ_B ĥ³ then demands ĥ̇ in the thousands and the relaxed QP saturates thrust (50 N, 10 m/s).
+  Remark 4 asks for a bounded entry velocity; ĥ ≥ 0 at first detection of a head-on sphere of
+  the largest radius (1 m) at the sensing range r_s = 2 m needs 2 r_s v ≤ γ (r_s² − β b − σ0),
+  i.e. v ≤ 2 (4 − 1.3 − 0.29)/4 = 1.21 m/s: hence v_max = 1.2 (v_max = 2: static 151 collides).
+  The cap is felt only while catching up (reference speed 0.75 m/s).
 * Orientation QP: OSQP, one workspace, fixed sparsity for ``max_obstacles`` rows. When the exact
   CBF-free optimum (:func:`~quadgen.orientation_qp.clf_box_solution`) already satisfies every
   CBF row it is the QP's unique optimum and OSQP is skipped (``solver.inactive_shortcut``);

@@ -197,7 +197,7 @@ class PositionGains(_Section):
     cbf_beta: float = 1.5
     cbf_alpha1: float = 2.0
     cbf_alpha2: float = 2.0
-    v_max: float = 2.0
+    v_max: float = 1.2
     v_alpha: float = 5.0
 
     def __post_init__(self):
