@@ -9,6 +9,7 @@
 #define QG_MODULE_MAIN
 #include "args.h"
 
+#include <math.h>
 #include <string.h>
 
 #include "quadgen_kernels.h"
@@ -342,6 +343,134 @@ static PyObject *py_speed_cbf(PyObject *self, PyObject *const *args, Py_ssize_t 
     return pack(&SpeedCbfType, items, 3);
 }
 
+/* ---- project_halfspaces (hand-written solver, not a generated formula) --------------------- */
+
+/* min 1/2 (f - f0)^T Q (f - f0)  s.t.  A f + c >= 0, f in R^3, Q^-1 given. Exact by enumeration:
+ * for active sets S of 1, 2, 3 rows (in that order) solve (A_S Q^-1 A_S^T) lam = -(A_S f0 + c_S);
+ * the first S with lam >= 0 whose point f = f0 + Q^-1 A_S^T lam satisfies every row is a KKT point,
+ * hence the unique optimum (strictly convex cost). A KKT point with at most 3 linearly independent
+ * active rows always exists when the rows are feasible (Caratheodory), so none found means the
+ * rows are infeasible: then the candidate with the smallest worst violation is returned. */
+#define QG_PROJ_MAX 64
+
+static int solve_small(int n, double *G, double *b)
+{ /* Gaussian elimination with partial pivoting, n <= 3, in place; 0 if singular */
+    int i, j, k, p;
+    double scale = 0.0;
+    for (i = 0; i < n * n; i++) scale = fabs(G[i]) > scale ? fabs(G[i]) : scale;
+    if (!(scale > 0.0)) return 0;
+    for (k = 0; k < n; k++) {
+        p = k;
+        for (i = k + 1; i < n; i++)
+            if (fabs(G[i * n + k]) > fabs(G[p * n + k])) p = i;
+        if (!(fabs(G[p * n + k]) > 1e-12 * scale)) return 0;
+        if (p != k) {
+            for (j = 0; j < n; j++) {
+                double t = G[k * n + j];
+                G[k * n + j] = G[p * n + j];
+                G[p * n + j] = t;
+            }
+            { double t = b[k]; b[k] = b[p]; b[p] = t; }
+        }
+        for (i = k + 1; i < n; i++) {
+            double f = G[i * n + k] / G[k * n + k];
+            for (j = k; j < n; j++) G[i * n + j] -= f * G[k * n + j];
+            b[i] -= f * b[k];
+        }
+    }
+    for (k = n - 1; k >= 0; k--) {
+        double s = b[k];
+        for (j = k + 1; j < n; j++) s -= G[k * n + j] * b[j];
+        b[k] = s / G[k * n + k];
+    }
+    return 1;
+}
+
+static const qg_signature sig_proj = {"project_halfspaces", 4, 5, 4, {"f0", "Qinv", "A", "c", "tol"}};
+
+static PyObject *py_project_halfspaces(PyObject *self, PyObject *const *args, Py_ssize_t nargsf, PyObject *kw)
+{
+    const char *fn = sig_proj.fname;
+    PyObject *o[5], *fo, *res;
+    const double *f0, *A, *c;
+    double Qi[9], W[QG_PROJ_MAX * 3], tol = 1e-9, best_viol = HUGE_VAL, best[3], *f;
+    npy_intp n, shape[2];
+    int i, j, k, l, s, idx[3], feasible = 0, found = 0;
+    (void)self;
+    if (qg_parse(&sig_proj, args, nargsf, kw, o) < 0 || qg_vector(fn, "f0", o[0], 3, &f0) < 0 ||
+        qg_spd(fn, "Qinv", o[1], Qi) < 0)
+        return NULL;
+    if (PyArray_Check(o[2]) && PyArray_NDIM((PyArrayObject *)o[2]) == 2)
+        n = PyArray_DIM((PyArrayObject *)o[2], 0);
+    else
+        n = -1;
+    shape[0] = n < 0 ? 0 : n;
+    shape[1] = 3;
+    if (qg_array(fn, "A", o[2], 2, shape, &A) < 0 || qg_vector(fn, "c", o[3], shape[0], &c) < 0) return NULL;
+    if (o[4] != NULL && qg_scalar(fn, "tol", o[4], 0, &tol) < 0) return NULL;
+    if (n > QG_PROJ_MAX) return PyErr_Format(PyExc_ValueError, "%s(): at most %d rows, got %ld", fn, QG_PROJ_MAX, (long)n), NULL;
+    if ((fo = new_array(1, 3, 0, &f)) == NULL) return NULL;
+    memcpy(f, f0, 3 * sizeof(double));
+    for (i = 0; i < n; i++) { /* W_i = Q^-1 a_i */
+        for (j = 0; j < 3; j++) W[3 * i + j] = Qi[3 * j] * A[3 * i] + Qi[3 * j + 1] * A[3 * i + 1] + Qi[3 * j + 2] * A[3 * i + 2];
+    }
+    {
+        double worst = HUGE_VAL;
+        for (i = 0; i < n; i++) {
+            double r = A[3 * i] * f0[0] + A[3 * i + 1] * f0[1] + A[3 * i + 2] * f0[2] + c[i];
+            worst = r < worst ? r : worst;
+        }
+        if (n == 0 || worst >= -tol) feasible = found = 1;
+        else { best_viol = -worst; memcpy(best, f0, sizeof best); }
+    }
+    for (s = 1; s <= 3 && !found && s <= n; s++) {
+        for (i = 0; i < s; i++) idx[i] = i;
+        for (;;) {
+            double G[9], b[3], cand[3], worst = HUGE_VAL;
+            int ok = 1;
+            for (k = 0; k < s; k++) {
+                const double *ak = A + 3 * idx[k];
+                b[k] = -(ak[0] * f0[0] + ak[1] * f0[1] + ak[2] * f0[2] + c[idx[k]]);
+                for (l = 0; l < s; l++) {
+                    const double *wl = W + 3 * idx[l];
+                    G[k * s + l] = ak[0] * wl[0] + ak[1] * wl[1] + ak[2] * wl[2];
+                }
+            }
+            if (solve_small(s, G, b)) {
+                for (k = 0; k < s; k++) if (b[k] < 0.0) ok = 0;
+                if (ok) {
+                    for (j = 0; j < 3; j++) {
+                        cand[j] = f0[j];
+                        for (k = 0; k < s; k++) cand[j] += b[k] * W[3 * idx[k] + j];
+                    }
+                    for (i = 0; i < n; i++) {
+                        double r = A[3 * i] * cand[0] + A[3 * i + 1] * cand[1] + A[3 * i + 2] * cand[2] + c[i];
+                        worst = r < worst ? r : worst;
+                    }
+                    if (worst >= -tol * (1.0 + fabs(c[idx[0]]))) {
+                        memcpy(f, cand, sizeof cand);
+                        feasible = found = 1;
+                        break;
+                    }
+                    if (-worst < best_viol) { best_viol = -worst; memcpy(best, cand, sizeof best); }
+                }
+            }
+            /* next combination of s indices out of n */
+            for (k = s - 1; k >= 0 && idx[k] == n - s + k; k--) ;
+            if (k < 0) break;
+            idx[k]++;
+            for (l = k + 1; l < s; l++) idx[l] = idx[l - 1] + 1;
+        }
+    }
+    if (!found) memcpy(f, best, sizeof best);
+    if (qg_check_finite_output(fn, f, 3) < 0) { Py_DECREF(fo); return NULL; }
+    res = PyTuple_New(2);
+    if (res == NULL) { Py_DECREF(fo); return NULL; }
+    PyTuple_SET_ITEM(res, 0, fo);
+    PyTuple_SET_ITEM(res, 1, PyBool_FromLong(feasible));
+    return res;
+}
+
 /* ---- position_clf ------------------------------------------------------------------------ */
 
 static const qg_signature sig_pos = {"position_clf", 5, 8, 8,
@@ -548,6 +677,8 @@ static PyMethodDef methods[] = {
     QG_METHOD(position_clf, "position_clf(x, v, xd, vd, ad, *, m, k1, eps1) -> PositionClf (eq. 14)"),
     QG_METHOD(position_cbf_batch, "position_cbf_batch(x, v, obstacles (N,12), *, m, beta, alpha1, alpha2) "
                                   "-> PositionCbf of arrays (h, h_dot, A (N,3), c)"),
+    QG_METHOD(project_halfspaces, "project_halfspaces(f0, Qinv, A (k,3), c (k,), tol=1e-9) -> (f, feasible): "
+                                  "exact min 1/2 |f - f0|_Q^2 s.t. A f + c >= 0"),
     QG_METHOD(speed_cbf, "speed_cbf(v, *, m, v_max, alpha) -> SpeedCbf (h, A (3,), c)"),
     QG_METHOD(attitude_clf_eq15, "attitude_clf_eq15(R, Omega, R_c, Omega_c, Omega_c_dot, *, J, K2, eps2) "
                                  "-> AttitudeClf (eq. 15)"),

@@ -68,8 +68,9 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   h0 = ‖x − x_o‖² − β_p b (β_p = 1.5, roots −2, −2) and one speed row on v_max² − ‖v‖²
   (v_max = 1.2 m/s, rate 5), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
   tracking force of the position QP is kept when it satisfies every row (most ticks); otherwise it
-  is replaced by its Q-projection onto the rows (:func:`~quadgen.position_qp.project_halfspaces`:
-  active set, NNLS least-distance fallback), which relaxes the position CLF — tracking yields to
+  is replaced by its Q-projection onto the rows (:func:`~quadgen.position_qp.project_halfspaces`,
+  exact, in C; with more than ``solver.max_obstacles`` obstacles the closest ones are kept), which
+  relaxes the position CLF — tracking yields to
   safety — and ``info['position_cbf_active']`` is set (``info['position_cbf_feasible']`` False if
   the rows have no common point). Why: the orientation-level barrier alone acts on a newly
   sensed obstacle mostly through thrust (Γ1 F) — it cannot command the tilt needed to brake,
@@ -176,7 +177,7 @@ class SequentialController:
         self._pcbf = pos.cbf == "ecbf"
         self._pcbf_beta = float(pos.cbf_beta)
         self._pcbf_a1, self._pcbf_a2 = float(pos.cbf_alpha1), float(pos.cbf_alpha2)
-        self._Qinv_pos = np.linalg.inv(np.asarray(pos.Q, dtype=float))
+        self._Qinv_pos = np.ascontiguousarray(np.linalg.inv(np.asarray(pos.Q, dtype=float)))
         self._v_max = float(pos.v_max)
         self._k_pcbf = k.position_cbf_batch
         self._k_vcbf = k.speed_cbf
@@ -257,6 +258,9 @@ class SequentialController:
                                   alpha2=self._pcbf_a2)
                 PA, Pc = pb.A, pb.c
                 info["h_position"] = pb.h
+                if n_in > self.N_max:  # like the orientation level: the max_obstacles closest rows
+                    near = np.argpartition(pb.h, self.N_max - 1)[:self.N_max]
+                    PA, Pc = PA[near], Pc[near]
             if self._v_max > 0.0:
                 sb = self._k_vcbf(v, m=m, v_max=self._v_max, alpha=self._v_alpha)
                 info["h_speed"] = sb.h
@@ -265,7 +269,7 @@ class SequentialController:
                 else:
                     PA, Pc = np.vstack((PA, sb.A)), np.append(Pc, sb.c)
             if PA is not None and float((PA @ f_star + Pc).min()) < 0.0:
-                f_star, pcbf_feasible = project_halfspaces(f_star, self._Qinv_pos, PA, Pc)
+                f_star, pcbf_feasible = project_halfspaces(f_star, self._Qinv_pos, np.ascontiguousarray(PA), Pc)
                 pcbf_active = True
         fx, fy, fz = f_star.tolist()
         Tx, Ty, Tz, limited = thrust_vector_limit(fx, fy, fz + mg, m, g, self._tan_tilt)

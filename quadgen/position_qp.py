@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-__all__ = ["ClosedFormPositionQP", "OsqpPositionQP", "thrust_vector_limit", "make_position_qp", "project_halfspaces"]
+__all__ = ["ClosedFormPositionQP", "OsqpPositionQP", "thrust_vector_limit", "make_position_qp", "project_halfspaces",
+           "project_halfspaces_reference"]
 
 
 class ClosedFormPositionQP:
@@ -114,7 +115,18 @@ def thrust_vector_limit(Tx, Ty, Tz, m, g, tan_max_tilt):
     return Tx, Ty, Tz, limited
 
 
-def project_halfspaces(f0, Qinv, A, c, tol=1e-9, max_iter=8):
+def project_halfspaces(f0, Qinv, A, c, tol=1e-9):
+    """Exact solution of ``min ½ (f − f0)ᵀ Q (f − f0)  s.t.  A f + c ≥ 0`` (rows of A (k, 3), k ≤ 64),
+    in C (``quadgen._kernels.project_halfspaces``: enumeration of active sets of 1–3 rows; the first
+    KKT point is the unique optimum). Returns ``(f, feasible)``; rows without a common point give
+    ``feasible = False`` and the candidate with the smallest worst violation. ~1 µs for one active
+    row, ≤ 12 µs for 11 infeasible rows. :func:`project_halfspaces_reference` is the numpy oracle."""
+    from . import _kernels
+
+    return _kernels.project_halfspaces(f0, Qinv, A, c, tol=tol)
+
+
+def project_halfspaces_reference(f0, Qinv, A, c, tol=1e-9, max_iter=8):
     """Exact solution of ``min ½ (f − f0)ᵀ Q (f − f0)  s.t.  A f + c ≥ 0`` (rows of A (k, 3)).
 
     Fast path: a few passes of a primal-dual active set (add the most violated row, solve the

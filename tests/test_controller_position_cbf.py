@@ -14,7 +14,7 @@ from quadgen import closed_form as cf
 from quadgen import sim
 from quadgen.controller import SequentialController
 from quadgen.params import Params
-from quadgen.position_qp import project_halfspaces
+from quadgen.position_qp import project_halfspaces, project_halfspaces_reference
 from quadgen.types import Reference, State
 
 
@@ -28,6 +28,10 @@ def test_projection_matches_slsqp(seed):
     Qd = rng.uniform(0.5, 2.0, 3)
     Q = np.diag(Qd)
     f, ok = project_halfspaces(f0, np.diag(1.0 / Qd), A, c)
+    fr, okr = project_halfspaces_reference(f0, np.diag(1.0 / Qd), A, c)
+    assert ok == okr
+    if ok:
+        np.testing.assert_allclose(f, fr, atol=1e-7 * (1 + np.abs(f).max()))
     res = minimize(lambda z: 0.5 * (z - f0) @ Q @ (z - f0), f0, jac=lambda z: Q @ (z - f0),
                    constraints=[{"type": "ineq", "fun": lambda z: A @ z + c, "jac": lambda z: A}],
                    method="SLSQP", options=dict(ftol=1e-14, maxiter=500))
@@ -42,8 +46,25 @@ def test_projection_matches_slsqp(seed):
 def test_projection_reports_infeasible_rows():
     A = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
     c = np.array([-1.0, -1.0])  # f_x ≥ 1 and f_x ≤ −1
-    f, ok = project_halfspaces(np.zeros(3), np.eye(3), A, c)
-    assert not ok and np.all(np.isfinite(f))
+    for fn in (project_halfspaces, project_halfspaces_reference):
+        f, ok = fn(np.zeros(3), np.eye(3), A, c)
+        assert not ok and np.all(np.isfinite(f))
+
+
+def test_projection_bad_inputs():
+    z, I = np.zeros(3), np.eye(3)
+    with pytest.raises(ValueError, match="'A'"):
+        project_halfspaces(z, I, np.zeros((2, 2)), np.zeros(2))
+    with pytest.raises(ValueError, match="'c'"):
+        project_halfspaces(z, I, np.zeros((2, 3)), np.zeros(3))
+    with pytest.raises(ValueError, match="'Qinv'"):
+        project_halfspaces(z, -I, np.zeros((1, 3)), np.zeros(1))
+    with pytest.raises(ValueError, match="'f0'"):
+        project_halfspaces(np.full(3, np.nan), I, np.zeros((1, 3)), np.zeros(1))
+    with pytest.raises(ValueError, match="at most 64"):
+        project_halfspaces(z, I, np.zeros((65, 3)), np.zeros(65))
+    f, ok = project_halfspaces(z, I, np.zeros((0, 3)), np.zeros(0))
+    assert ok and np.all(f == 0.0)
 
 
 def _head_on(params):
