@@ -120,9 +120,12 @@ def project_halfspaces(f0, Qinv, A, c, tol=1e-9):
     in C (``quadgen._kernels.project_halfspaces``: enumeration of active sets of 1–3 rows; the first
     KKT point is the unique optimum). Returns ``(f, feasible)``; rows without a common point give
     ``feasible = False`` and the candidate with the smallest worst violation. ~1 µs for one active
-    row, ≤ 12 µs for 11 infeasible rows. :func:`project_halfspaces_reference` is the numpy oracle."""
+    row, ≤ 12 µs for 11 infeasible rows; above 16 rows the numpy least-distance path
+    (:func:`project_halfspaces_reference`, also the test oracle) is used."""
     from . import _kernels
 
+    if A.shape[0] > 16:  # enumeration is O(k³): the least-distance (NNLS) path scales better
+        return project_halfspaces_reference(f0, Qinv, A, c, tol=tol)
     return _kernels.project_halfspaces(f0, Qinv, A, c, tol=tol)
 
 

@@ -21,7 +21,7 @@ from quadgen.types import Reference, State
 @pytest.mark.parametrize("seed", range(40))
 def test_projection_matches_slsqp(seed):
     rng = np.random.default_rng(seed)
-    k = int(rng.integers(1, 8))
+    k = int(rng.integers(1, 8)) if seed % 4 else int(rng.integers(17, 30))  # > 16: the NNLS path
     A = rng.normal(size=(k, 3))
     c = rng.normal(size=k) * 3.0
     f0 = rng.normal(size=3) * 3.0
@@ -61,8 +61,10 @@ def test_projection_bad_inputs():
         project_halfspaces(z, -I, np.zeros((1, 3)), np.zeros(1))
     with pytest.raises(ValueError, match="'f0'"):
         project_halfspaces(np.full(3, np.nan), I, np.zeros((1, 3)), np.zeros(1))
+    from quadgen import _kernels
+
     with pytest.raises(ValueError, match="at most 64"):
-        project_halfspaces(z, I, np.zeros((65, 3)), np.zeros(65))
+        _kernels.project_halfspaces(z, I, np.zeros((65, 3)), np.zeros(65))
     f, ok = project_halfspaces(z, I, np.zeros((0, 3)), np.zeros(0))
     assert ok and np.all(f == 0.0)
 
