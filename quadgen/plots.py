@@ -34,6 +34,14 @@ SENSED_COLOR = "tab:green"
 STATUS_NAMES = ("optimal", "relaxed", "fallback")
 OTHER_COLOR = "tab:gray"
 
+
+def _save(fig, path):
+    """Lay out, write as PNG (110 dpi) and close a figure; returns the path."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
 def _unit_sphere(nu, nv):
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, nu), np.linspace(0, np.pi, nv))
     return np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
@@ -163,10 +171,7 @@ def snapshots(log, path, times, *, title=None, view=(28, -62)):
             ax.legend(loc="upper left", fontsize=7)
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def _shade(ax, t, mask, color, label, alpha=0.25):
@@ -206,10 +211,7 @@ def errors(log, path, *, title=None):
     if handles:
         axs[0].legend(loc="upper right", fontsize=8)
     axs[0].set_title(title or "tracking errors", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def inputs(log, path, *, F_max=50.0, M_max=0.038, title=None):
@@ -242,10 +244,7 @@ def inputs(log, path, *, F_max=50.0, M_max=0.038, title=None):
     for ax in axs:
         ax.grid(alpha=0.3)
     axs[0].set_title(title or "inputs and bounds (dashed)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def barriers(log, path, *, title=None):
@@ -287,10 +286,7 @@ def barriers(log, path, *, title=None):
     for ax in axs:
         ax.grid(alpha=0.3)
     axs[0].set_title(title or "barrier values and clearance", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def _slice_radius(centers, radii, z):
@@ -349,10 +345,7 @@ def topview(log, path, *, title=None):
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title((title or "top view") + "\n" + sub, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def animate(log, path, *, fps=10, speed=1.0, sensing_range=None, dpi=72, mp4=True, max_frames=None,
