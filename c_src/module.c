@@ -162,6 +162,22 @@ static int check_radius_squared(const char *fname, const char *argname, double b
     return 0;
 }
 
+/* An (N, 12) obstacle array [xo, vo, ao, b, bdot, bddot] with every b = radius^2 > 0. */
+static int parse_obstacles(const char *fn, PyObject *obj, const double **obs, npy_intp *n)
+{
+    npy_intp i, shape[2] = {0, 12};
+    if (PyArray_Check(obj) && PyArray_NDIM((PyArrayObject *)obj) == 2)
+        shape[0] = PyArray_DIM((PyArrayObject *)obj, 0); /* otherwise qg_array reports the shape */
+    if (qg_array(fn, "obstacles", obj, 2, shape, obs) < 0) return -1;
+    for (i = 0; i < shape[0]; i++) {
+        if (!((*obs)[12 * i + 9] > 0.0))
+            return qg_value_error("%s(): obstacles[%ld, 9] = radius^2 must be > 0, got %g", fn, (long)i,
+                                  (*obs)[12 * i + 9]);
+    }
+    *n = shape[0];
+    return 0;
+}
+
 /* ---- cbf_terms --------------------------------------------------------------------------- */
 
 static const qg_signature sig_cbf = {
@@ -222,23 +238,12 @@ static PyObject *py_cbf_terms_batch(PyObject *self, PyObject *const *args, Py_ss
     npy_intp n, i, shape[2];
     int k;
     (void)self;
-    if (qg_parse(&sig_batch, args, nargsf, kw, o) < 0 || parse_state(fn, o, X) < 0) return NULL;
-    if (PyArray_Check(o[4]) && PyArray_NDIM((PyArrayObject *)o[4]) == 2)
-        n = PyArray_DIM((PyArrayObject *)o[4], 0);
-    else
-        n = -1; /* let qg_array report the shape */
-    shape[0] = n < 0 ? 0 : n;
-    shape[1] = 12;
-    if (qg_array(fn, "obstacles", o[4], 2, shape, &obs) < 0) return NULL;
+    if (qg_parse(&sig_batch, args, nargsf, kw, o) < 0 || parse_state(fn, o, X) < 0 ||
+        parse_obstacles(fn, o[4], &obs, &n) < 0)
+        return NULL;
+    shape[0] = n;
     shape[1] = 3;
     if (qg_array(fn, "sigma", o[5], 2, shape, &sig) < 0 || parse_cbf_params(fn, o + 6, &p) < 0) return NULL;
-    for (i = 0; i < n; i++) {
-        if (!(obs[12 * i + 9] > 0.0)) {
-            qg_value_error("%s(): obstacles[%ld, 9] = radius^2 must be > 0, got %g", fn, (long)i,
-                           obs[12 * i + 9]);
-            return NULL;
-        }
-    }
     for (k = 0; k < 7; k++) items[k] = new_array(k == 5 ? 2 : 1, n, 3, &out[k]);
     if ((items[0] = pack(&CbfTermsType, items, 7)) == NULL) return NULL;
     {
@@ -271,29 +276,16 @@ static PyObject *py_position_cbf_batch(PyObject *self, PyObject *const *args, Py
     PyObject *o[7], *items[4];
     double m, beta, a1, a2, *out[4];
     const double *x, *v, *obs;
-    npy_intp n, i, shape[2];
+    npy_intp n, i;
     int k;
     (void)self;
     if (qg_parse(&sig_pcbf, args, nargsf, kw, o) < 0 || qg_vector(fn, "x", o[0], 3, &x) < 0 ||
         qg_vector(fn, "v", o[1], 3, &v) < 0)
         return NULL;
-    if (PyArray_Check(o[2]) && PyArray_NDIM((PyArrayObject *)o[2]) == 2)
-        n = PyArray_DIM((PyArrayObject *)o[2], 0);
-    else
-        n = -1; /* let qg_array report the shape */
-    shape[0] = n < 0 ? 0 : n;
-    shape[1] = 12;
-    if (qg_array(fn, "obstacles", o[2], 2, shape, &obs) < 0) return NULL;
+    if (parse_obstacles(fn, o[2], &obs, &n) < 0) return NULL;
     if (qg_scalar(fn, "m", o[3], 1, &m) < 0 || qg_scalar(fn, "beta", o[4], 1, &beta) < 0 ||
         qg_scalar(fn, "alpha1", o[5], 0, &a1) < 0 || qg_scalar(fn, "alpha2", o[6], 0, &a2) < 0)
         return NULL;
-    for (i = 0; i < n; i++) {
-        if (!(obs[12 * i + 9] > 0.0)) {
-            qg_value_error("%s(): obstacles[%ld, 9] = radius^2 must be > 0, got %g", fn, (long)i,
-                           obs[12 * i + 9]);
-            return NULL;
-        }
-    }
     for (k = 0; k < 4; k++) items[k] = new_array(k == 2 ? 2 : 1, n, 3, &out[k]);
     if ((items[0] = pack(&PositionCbfType, items, 4)) == NULL) return NULL;
     {
