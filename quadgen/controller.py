@@ -65,8 +65,8 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   test oracle and an option.
 * Position-level barriers (not in the paper; ``position.cbf = "none"`` is the paper's scheme).
   Per sensed obstacle an exponential CBF row of the virtual system m v' = f on
-  h0 = ‖x − x_o‖² − β_p b (β_p = 1.5, roots −2, −2) and one speed row on v_max² − ‖v‖²
-  (v_max = 1.2 m/s, rate 5), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
+  h0 = ‖x − x_o‖² − β_p b (β_p = 1.3, roots −2.5, −2.5) and one speed row on v_max² − ‖v‖²
+  (v_max = 1.6 m/s, rate 5), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
   tracking force of the position QP is kept when it satisfies every row (most ticks); otherwise it
   is replaced by its Q-projection onto the rows (:func:`~quadgen.position_qp.project_halfspaces`,
   exact, in C; with more than ``solver.max_obstacles`` obstacles the closest ones are kept), which
@@ -76,14 +76,23 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   sensed obstacle mostly through thrust (Γ1 F) — it cannot command the tilt needed to brake,
   because tilting is the position loop's job — and on static seeds 0–99 it went 'relaxed' and
   collided on 7 seeds ([14, 35, 63, 74, 90, 94, 95], worst −0.31 m). With f* braking/steering
-  at the position level the static and dynamic sweeps are collision-free (issue-5 note).
-  The speed row: the remaining failures (static 94 at 2.6 m/s, static 151 at 1.9 m/s) were the
-  vehicle catching up after a detour and sensing a sphere with ĥ < 0 on first detection, where the
-  cubic γ_B ĥ³ then demands ĥ̇ in the thousands and the relaxed QP saturates thrust (50 N, 10 m/s).
-  Remark 4 asks for a bounded entry velocity; ĥ ≥ 0 at first detection of a head-on sphere of
-  the largest radius (1 m) at the sensing range r_s = 2 m needs 2 r_s v ≤ γ (r_s² − β b − σ0),
-  i.e. v ≤ 2 (4 − 1.3 − 0.29)/4 = 1.21 m/s: hence v_max = 1.2 (v_max = 2: static 151 collides).
-  The cap is felt only while catching up (reference speed 0.75 m/s).
+  at the position level the static sweeps are collision-free (issue-5 note).
+  The speed row bounds the entry speed (paper Remark 4): a head-on sphere of the largest radius
+  (1 m) first seen at the sensing range r_s = 2 m starts with ψ1 = ḣ0 + α1 h0 ≥ 0 when
+  2 r_s v ≤ α1 (r_s² − β_p b), i.e. v ≤ 2.5 (4 − 1.3)/4 = 1.69 m/s: hence v_max = 1.6. (Without
+  a cap, catching up after a detour at 2.6 m/s met spheres with ĥ < 0 on first detection and
+  collided.) The first set (β_p = 1.5, roots −2, v_max = 1.2 — the bound for the orientation-level
+  ĥ ≥ 0 at detection) left static seeds 1, 5, 7 1.2–1.4 m behind at 15 s, catching up at only
+  0.45 m/s above the reference speed; the current set ends seeds 0–9 ≤ 0.61 m behind (seed 7;
+  the others ≤ 0.18 m) and under the combined faults of issue 5 collided on 0 of static seeds
+  0–99 (the first set: 1). Measured and rejected: a tangential "go around" bias of the projected
+  force (fixed seed 1's head-on stall, but 5/100 collisions under faults), k1 = 10–12 (seeds 0–9
+  < 0.3 m, but 2/100 nominal collisions).
+* Thrust: F_c = max(0, T·R e3), the commanded thrust vector projected on the current body axis
+  (as in Lee, Leok & McClamroch's geometric controller; ``position.thrust_projection = false``
+  gives DESIGN's F_c = ‖T‖). While the attitude is far from R_c (tens of degrees after an
+  evasive manoeuvre under the 0.038 N m torque bound) ‖T‖ along the wrong axis accelerated the
+  vehicle sideways; the projection keeps the delivered force T·b3 b3 from pointing away from T.
 * Orientation QP: OSQP, one workspace, fixed sparsity for ``max_obstacles`` rows. When the exact
   CBF-free optimum (:func:`~quadgen.orientation_qp.clf_box_solution`) already satisfies every
   CBF row it is the QP's unique optimum and OSQP is skipped (``solver.inactive_shortcut``);
@@ -182,6 +191,7 @@ class SequentialController:
         self._k_pcbf = k.position_cbf_batch
         self._k_vcbf = k.speed_cbf
         self._v_alpha = float(pos.v_alpha)
+        self._thrust_proj = bool(pos.thrust_projection)
         self._oqp = OrientationQP(params)
         self._Fs = self._oqp.Fs
         self._Fs2 = self._Fs * self._Fs
@@ -284,6 +294,8 @@ class SequentialController:
             f_star = np.array([Tx, Ty, Tz - mg])
         ac = self._k_cmd(f_star, yaw, m=m, g=g)
         F_c, R_c = ac.F_c, ac.R_c
+        if self._thrust_proj:  # F_c = max(0, T·R e3): see the module docstring
+            F_c = max(0.0, Tx * R[0, 2] + Ty * R[1, 2] + Tz * R[2, 2])
         Wc, Wcd = self._rate.update(t, R_c, ref)
         # ---------------- attitude CLF (validates R, Ω)
         at = self._k_att(R, W, R_c, Wc, Wcd, **self._att_kw)

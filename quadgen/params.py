@@ -184,7 +184,8 @@ class PositionGains(_Section):
     the tracking-QP solution when it satisfies every row, else its Q-projection onto the rows (the
     CLF is then relaxed: tracking yields to safety at the position level too). "none" is the
     paper's scheme: the only barrier is the orientation-level one. Measured (static seeds 0–199):
-    see the controller module docstring.
+    see the controller module docstring. ``thrust_projection``: F_c = max(0, T·R e3) (default)
+    instead of ‖T‖ (DESIGN §4); see the controller module docstring.
     """
 
     k1: float = 4.0
@@ -194,11 +195,12 @@ class PositionGains(_Section):
     solver: str = "closed_form"
     max_tilt_deg: float = 60.0
     cbf: str = "ecbf"
-    cbf_beta: float = 1.5
-    cbf_alpha1: float = 2.0
-    cbf_alpha2: float = 2.0
-    v_max: float = 1.2
+    cbf_beta: float = 1.3
+    cbf_alpha1: float = 2.5
+    cbf_alpha2: float = 2.5
+    v_max: float = 1.6
     v_alpha: float = 5.0
+    thrust_projection: bool = True
 
     def __post_init__(self):
         t = "position"
@@ -220,12 +222,16 @@ class PositionGains(_Section):
         object.__setattr__(self, "cbf_alpha2", _pos(t, "cbf_alpha2", self.cbf_alpha2))
         object.__setattr__(self, "v_max", _pos(t, "v_max", self.v_max, strict=False))
         object.__setattr__(self, "v_alpha", _pos(t, "v_alpha", self.v_alpha))
+        if not isinstance(self.thrust_projection, (bool, np.bool_)):
+            _fail(t, "thrust_projection", f"must be true or false, got {self.thrust_projection!r}")
+        object.__setattr__(self, "thrust_projection", bool(self.thrust_projection))
 
     def to_dict(self):
         return dict(k1=self.k1, eps1=self.eps1, eta1=self.eta1, Q=_mat_out(self.Q), solver=self.solver,
                     max_tilt_deg=self.max_tilt_deg, cbf=self.cbf, cbf_beta=self.cbf_beta,
                     cbf_alpha1=self.cbf_alpha1, cbf_alpha2=self.cbf_alpha2, v_max=self.v_max,
-                    v_alpha=self.v_alpha)
+                    v_alpha=self.v_alpha,
+                    thrust_projection=self.thrust_projection)
 
 
 @dataclass(frozen=True, eq=False)

@@ -189,3 +189,5 @@ def _ldp_projection(f0, Qinv, A, c, f_last, tol):
     z = -r[:3] / r[3]
     f = f0 + C @ z
     return f, bool((A @ f + c).min() >= -1e-7 * (1.0 + np.abs(c).max()))
+
+
