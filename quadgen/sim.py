@@ -56,6 +56,9 @@ LOG_FIELDS = {
     "reported": "(n, N) bool, with sensing faults only: obstacle j reported to the controller at tick k",
     "F_applied": "(n,), with actuator lag only: mean thrust the plant received over the tick",
     "M_applied": "(n, 3), with actuator lag only: mean moment the plant received over the tick",
+    "position_cbf_active": "(n,) bool: the position barriers replaced the tracking force f* by its projection",
+    "h_speed": "(n,) speed barrier v_max² − ‖v‖² seen by the controller (NaN when it is off)",
+    "h_position": "(n, N) position barrier ‖x − x_o‖² − β_p b of each reported field obstacle, NaN otherwise",
     "clearance": "(n,) minimum clearance over the tick's plant steps and all obstacles [m]",
     "x_plant": "(n·substeps+1, 3) vehicle position at every plant step (saved only if substeps > 1)",
     "obs_centers": "(N, 3) obstacle centre at launch", "obs_radii": "(N,)",
@@ -167,7 +170,7 @@ class SimResult:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         log = dict(self.log)
-        for k in ("h", "e_R", "att_angle", "F_c", "R_c", "clearance", "delta"):  # diagnostics: float32
+        for k in ("h", "h_position", "h_speed", "e_R", "att_angle", "F_c", "R_c", "clearance", "delta"):  # float32
             if k in log:
                 log[k] = log[k].astype(np.float32)
         if len(log["x_plant"]) == len(log["X"]):  # one plant step per tick: it is X[:, 0:3]
@@ -255,6 +258,8 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     dbuf = np.empty((N, 3))
     Rc_log3 = Rc_log.reshape(n, 3, 3)
     M_list, Rc_list, sensed_ticks, h_ticks, reported, applied, active_ticks = [], [], [], [], [], [], []
+    pcbf_ticks, hp_ticks = [], []
+    hs_log = np.full(n, np.nan)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -316,10 +321,18 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
             Rc = info.get("R_c")
             if Rc is not None:
                 Rc_list.append((k, Rc))
+            if info.get("position_cbf_active"):
+                pcbf_ticks.append(k)
+            hs = info.get("h_speed")
+            if hs is not None:
+                hs_log[k] = hs
             if len(sidx):
                 hv = info.get("h")
                 if hv is not None:
                     h_ticks.append((k, sidx, info.get("kept"), hv))
+                hp = info.get("h_position")
+                if hp is not None:
+                    hp_ticks.append((k, sidx, hp))
         try:
             advance(X, F, M, x_plant[1 + k * sub: 1 + (k + 1) * sub])
         except ValueError as e:  # the kernel refuses a step that leaves SO(3) or is non-finite
@@ -339,6 +352,13 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
         sensed_log[k, sidx] = True
     safety_log = np.zeros(n, bool)
     safety_log[np.asarray(active_ticks, dtype=int)] = True
+    pcbf_log = np.zeros(n, bool)
+    pcbf_log[np.asarray(pcbf_ticks, dtype=int)] = True
+    hp_log = np.full((n, N), np.nan)
+    for k, sidx, hp in hp_ticks:  # h_position is per reported obstacle, in the order reported
+        hp = np.asarray(hp, dtype=float).reshape(-1)
+        if len(hp) == len(sidx):
+            hp_log[k, sidx] = hp
     extra = {}
     if fsensor is not None:
         rep = np.zeros((n, N), bool)
@@ -373,7 +393,7 @@ def run(scenario, *, seed=None, duration=None, controller=None, progress=False, 
     att = np.arccos(np.clip((np.trace(RtRc, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
 
     log = dict(t=ts, X=Xs, xd=xd, vd=vd, yaw_d=np.array(yaw), F=F_log, M=M_log, F_c=Fc_log, delta=delta_log,
-               safety_active=safety_log,
+               safety_active=safety_log, position_cbf_active=pcbf_log, h_speed=hs_log, h_position=hp_log,
                R_c=Rc_log, status=st_log, e_x=e_x, e_R=e_R, att_angle=att, h=h_log,
                clearance=clearance, x_plant=x_plant, obs_centers=field.centers.copy(),
                obs_radii=field.radii.copy(), obs_velocities=field.velocities.copy(),
@@ -449,6 +469,7 @@ def _summary(scenario, seed, log, obs_min, wall, loop_time):
         "attitude_error_max_rad": _finite_or_none(np.nanmax(log["att_angle"])) if n and np.any(np.isfinite(log["att_angle"])) else None,
         "relaxed_steps": int(np.sum(st == STATUS_CODE["relaxed"])),
         "safety_active_steps": int(np.sum(log["safety_active"])),
+        "position_cbf_active_steps": int(np.sum(log["position_cbf_active"])),
         "fallback_steps": int(np.sum(st == STATUS_CODE["fallback"])),
         "wall_time_s": float(wall),
         "realtime_factor": float(duration / wall) if wall > 0 else None,

@@ -282,3 +282,26 @@ def test_real_safety_active_only_with_sensed_obstacles():
     assert act.any() and not np.any(act & ~sen)
     assert res.summary["safety_active_steps"] == int(act.sum())
     assert np.all(np.isfinite(res.log["delta"])) and np.all(res.log["delta"] >= 0.0)
+
+
+def test_real_position_barrier_logs():
+    """h_position / h_speed / position_cbf_active are the controller's values: h_speed is
+    v_max² − ‖v‖² of the logged state, h_position is ‖x − x_o‖² − β_p b of each reported
+    obstacle (NaN when not reported), and the projection flag is set only with an obstacle near
+    (or at the speed cap)."""
+    _real()
+    res = sim.run(scn.load("static").replace(duration=10.0), seed=1)
+    L, p = res.log, res.params.position
+    v = L["X"][:-1, 3:6]
+    np.testing.assert_allclose(L["h_speed"], p.v_max ** 2 - np.einsum("ij,ij->i", v, v), rtol=1e-12, atol=1e-12)
+    hp, sen = L["h_position"], L["sensed"]
+    assert np.array_equal(np.isfinite(hp), sen)
+    k, j = np.nonzero(sen)
+    r = L["X"][k, 0:3] - L["obs_centers"][j]
+    np.testing.assert_allclose(hp[k, j], np.einsum("ij,ij->i", r, r) - p.cbf_beta * L["obs_radii"][j] ** 2,
+                               rtol=1e-10, atol=1e-12)
+    act = L["position_cbf_active"]
+    assert act.any()
+    alone = act & ~sen.any(axis=1)
+    assert np.all(L["h_speed"][alone] < 0.5 * p.v_max ** 2)
+    assert res.summary["position_cbf_active_steps"] == int(act.sum())
