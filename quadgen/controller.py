@@ -66,7 +66,7 @@ Design choices (numbers from this machine; see the issue-3 closing note)
 * Position-level barriers (not in the paper; ``position.cbf = "none"`` is the paper's scheme).
   Per sensed obstacle an exponential CBF row of the virtual system m v' = f on
   h0 = ‖x − x_o‖² − β_p b (β_p = 1.3, roots −2.5, −2.5) and one speed row on v_max² − ‖v‖²
-  (v_max = 1.6 m/s, rate 5), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
+  (v_max = 1.6 m/s, rate 2), from ``kernels.position_cbf_batch`` / ``kernels.speed_cbf``. The
   tracking force of the position QP is kept when it satisfies every row (most ticks); otherwise it
   is replaced by its Q-projection onto the rows (:func:`~quadgen.position_qp.project_halfspaces`,
   exact, in C; with more than ``solver.max_obstacles`` obstacles the closest ones are kept), which
@@ -81,7 +81,11 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   (1 m) first seen at the sensing range r_s = 2 m starts with ψ1 = ḣ0 + α1 h0 ≥ 0 when
   2 r_s v ≤ α1 (r_s² − β_p b), i.e. v ≤ 2.5 (4 − 1.3)/4 = 1.69 m/s: hence v_max = 1.6. (Without
   a cap, catching up after a detour at 2.6 m/s met spheres with ĥ < 0 on first detection and
-  collided.) The first set (β_p = 1.5, roots −2, v_max = 1.2 — the bound for the orientation-level
+  collided.) The rate α_v = 2 (ḣ_v ≥ −α_v h_v): the plant follows f* only through the attitude
+  loop (~0.3 s to tilt 30° under the 0.038 N m torque bound), so with α_v = 5 a catch-up surge
+  after a release of the rows overshot the cap to 3 m/s (static seed 151, the one collision of
+  static seeds 0–999 at α_v = 5: a sphere met with ĥ < 0, −0.83 m); at α_v = 2 the same seed
+  peaks at 1.76 m/s with no relaxed tick. The first set (β_p = 1.5, roots −2, v_max = 1.2 — the bound for the orientation-level
   ĥ ≥ 0 at detection) left static seeds 1, 5, 7 1.2–1.4 m behind at 15 s, catching up at only
   0.45 m/s above the reference speed; the current set ends seeds 0–9 ≤ 0.61 m behind (seed 7;
   the others ≤ 0.18 m) and under the combined faults of issue 5 collided on 0 of static seeds

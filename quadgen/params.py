@@ -199,7 +199,7 @@ class PositionGains(_Section):
     cbf_alpha1: float = 2.5
     cbf_alpha2: float = 2.5
     v_max: float = 1.6
-    v_alpha: float = 5.0
+    v_alpha: float = 2.0
     thrust_projection: bool = True
 
     def __post_init__(self):
