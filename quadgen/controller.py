@@ -87,7 +87,7 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   static seeds 0–999 at α_v = 5: a sphere met with ĥ < 0, −0.83 m); at α_v = 2 the same seed
   peaks at 1.76 m/s with no relaxed tick. The first set (β_p = 1.5, roots −2, v_max = 1.2 — the bound for the orientation-level
   ĥ ≥ 0 at detection) left static seeds 1, 5, 7 1.2–1.4 m behind at 15 s, catching up at only
-  0.45 m/s above the reference speed; the current set ends seeds 0–9 ≤ 0.61 m behind (seed 7;
+  0.45 m/s above the reference speed; the current set ends seeds 0–9 ≤ 0.71 m behind (seed 7;
   the others ≤ 0.18 m) and under the combined faults of issue 5 collided on 0 of static seeds
   0–99 (the first set: 1). Measured and rejected: a tangential "go around" bias of the projected
   force (fixed seed 1's head-on stall, but 5/100 collisions under faults), k1 = 10–12 (seeds 0–9
