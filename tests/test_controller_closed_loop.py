@@ -6,7 +6,11 @@
   clearance); tracking error < 0.3 m at t = 18 s (the reference leaves the field at t ≈ 14.7 s)
   and < 0.8 m at the paper's 15 s. The position barrier's margin and speed cap (v_max = 1.6 m/s)
   leave seed 7 0.71 m behind at 15 s (two overlapping spheres straddle the line at y ≈ 9; the
-  others end ≤ 0.18 m off), so the 0.3 m bound is checked once the reference is clear.
+  others end ≤ 0.18 m off), so the 0.3 m bound is checked once the reference is clear. Seed 7
+  cannot do better under the cap: 1.55 m behind at 13.75 s, it closes at most v_max − 0.75 =
+  0.85 m/s, so ≥ 0.49 m remain at 15 s;
+* the paper's scheme (``position.cbf = "none"``) on the same seeds: no collision and < 0.3 m at
+  15 s (measured ≤ 0.147 m, seed 7).
 """
 import types
 
@@ -105,4 +109,19 @@ def test_static_field_no_collision_and_tracking(seed):
     print(f"seed {seed}: min clearance {clear:.3f} m, error at 15 s {err15:.3f} m, at 18 s {err:.3f} m, {st}")
     assert clear > 0.0
     assert err15 < 0.8
+    assert err < 0.3
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_static_field_paper_scheme_tracks_at_15s(seed):
+    """The paper's scheme exactly (``position.cbf = "none"``: the orientation-level augmented CBF
+    is the only barrier, no speed cap) through the same fields: no collision and < 0.3 m at the
+    paper's 15 s on seeds 0–9. (Across 200 seeds this scheme collides on 17 — the reason for the
+    default's position barrier, which trades seed 7's 15 s error for it; see the module docstring.)"""
+    p = Params.paper().with_overrides({"position": {"cbf": "none"}})
+    rows = obstacle_rows(static_field(seed))
+    _, clear, err, st = _fly(p, lambda t: _ref([0, 0.75 * t, 1.5], [0, 0.75, 0], [0, 0, 0]),
+                             _hover_state([0, 0, 1.5]), 15.0, rows=rows)
+    print(f"paper scheme seed {seed}: min clearance {clear:.3f} m, error at 15 s {err:.3f} m, {st}")
+    assert clear > 0.0
     assert err < 0.3
