@@ -298,11 +298,11 @@ class SequentialController:
             f_star = np.array([Tx, Ty, Tz - mg])
         ac = self._k_cmd(f_star, yaw, m=m, g=g)
         F_c, R_c = ac.F_c, ac.R_c
-        if self._thrust_proj:  # F_c = max(0, T·R e3): see the module docstring
-            F_c = max(0.0, Tx * R[0, 2] + Ty * R[1, 2] + Tz * R[2, 2])
         Wc, Wcd = self._rate.update(t, R_c, ref)
         # ---------------- attitude CLF (validates R, Ω)
         at = self._k_att(R, W, R_c, Wc, Wcd, **self._att_kw)
+        if self._thrust_proj:  # F_c = max(0, T·R e3): module docstring; R is validated now
+            F_c = max(0.0, Tx * R[0, 2] + Ty * R[1, 2] + Tz * R[2, 2])
         LgV = at.LgV
         clf_rhs = -(at.LfV + self.eta2 * at.V)
         # ---------------- barriers
