@@ -92,6 +92,13 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   0–99 (the first set: 1). Measured and rejected: a tangential "go around" bias of the projected
   force (fixed seed 1's head-on stall, but 5/100 collisions under faults), k1 = 10–12 (seeds 0–9
   < 0.3 m, but 2/100 nominal collisions).
+* ``position.cbf_margin`` δ (m/s², default 0): the obstacle rows made robust to an unmodelled
+  acceleration ‖d‖ ≤ δ of the virtual system (model mismatch, a sagging heavier vehicle). ψ2
+  contains 2 r·(f/m + d), whose worst case is 2 r·f/m − 2‖r‖δ, so c_j becomes c_j − m δ ‖A_j‖
+  (A_j = 2 r/m). Measured under the combined faults of issue 5 (10 % mass, 5 cm noise, 10 ms
+  latency): δ = 1 removes both collisions of static seeds 0–199 (134, 149), but keeps the vehicle
+  ~0.3 m from every sphere and leaves static seeds 1, 5, 7 1.2–3.6 m behind at 15 s — hence off by
+  default.
 * Thrust: F_c = max(0, T·R e3), the commanded thrust vector projected on the current body axis
   (as in Lee, Leok & McClamroch's geometric controller; ``position.thrust_projection = false``
   gives DESIGN's F_c = ‖T‖). While the attitude is far from R_c (tens of degrees after an
@@ -196,6 +203,7 @@ class SequentialController:
         self._k_vcbf = k.speed_cbf
         self._v_alpha = float(pos.v_alpha)
         self._thrust_proj = bool(pos.thrust_projection)
+        self._pcbf_margin = float(pos.cbf_margin)
         self._oqp = OrientationQP(params)
         self._Fs = self._oqp.Fs
         self._Fs2 = self._Fs * self._Fs
@@ -271,6 +279,8 @@ class SequentialController:
                 pb = self._k_pcbf(x, v, rows, m=m, beta=self._pcbf_beta, alpha1=self._pcbf_a1,
                                   alpha2=self._pcbf_a2)
                 PA, Pc = pb.A, pb.c
+                if self._pcbf_margin > 0.0:  # robust to an unmodelled acceleration ‖d‖ ≤ δ (docstring)
+                    Pc = Pc - (m * self._pcbf_margin) * np.sqrt(np.einsum("ij,ij->i", PA, PA))
                 info["h_position"] = pb.h
                 if n_in > self.N_max:  # like the orientation level: the max_obstacles closest rows
                     near = np.argpartition(pb.h, self.N_max - 1)[:self.N_max]

@@ -185,7 +185,8 @@ class PositionGains(_Section):
     CLF is then relaxed: tracking yields to safety at the position level too). "none" is the
     paper's scheme: the only barrier is the orientation-level one. Measured (static seeds 0–199):
     see the controller module docstring. ``thrust_projection``: F_c = max(0, T·R e3) (default)
-    instead of ‖T‖ (DESIGN §4); see the controller module docstring.
+    instead of ‖T‖ (DESIGN §4); see the controller module docstring. ``cbf_margin`` δ ≥ 0 (m/s²):
+    the obstacle rows hold for any unmodelled acceleration ‖d‖ ≤ δ (0: exact model, default).
     """
 
     k1: float = 4.0
@@ -201,6 +202,7 @@ class PositionGains(_Section):
     v_max: float = 1.6
     v_alpha: float = 2.0
     thrust_projection: bool = True
+    cbf_margin: float = 0.0
 
     def __post_init__(self):
         t = "position"
@@ -225,13 +227,14 @@ class PositionGains(_Section):
         if not isinstance(self.thrust_projection, (bool, np.bool_)):
             _fail(t, "thrust_projection", f"must be true or false, got {self.thrust_projection!r}")
         object.__setattr__(self, "thrust_projection", bool(self.thrust_projection))
+        object.__setattr__(self, "cbf_margin", _pos(t, "cbf_margin", self.cbf_margin, strict=False))
 
     def to_dict(self):
         return dict(k1=self.k1, eps1=self.eps1, eta1=self.eta1, Q=_mat_out(self.Q), solver=self.solver,
                     max_tilt_deg=self.max_tilt_deg, cbf=self.cbf, cbf_beta=self.cbf_beta,
                     cbf_alpha1=self.cbf_alpha1, cbf_alpha2=self.cbf_alpha2, v_max=self.v_max,
                     v_alpha=self.v_alpha,
-                    thrust_projection=self.thrust_projection)
+                    thrust_projection=self.thrust_projection, cbf_margin=self.cbf_margin)
 
 
 @dataclass(frozen=True, eq=False)

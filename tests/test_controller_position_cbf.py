@@ -123,3 +123,36 @@ def test_closed_loop_static_seed_14_paper_mode_collides_position_barrier_does_no
     assert not r1.summary["collided"]
     assert r1.summary["min_clearance_m"] > 0.1
     assert r1.summary["fallback_steps"] == 0
+
+
+@pytest.mark.parametrize("delta", [0.5, 1.0, 2.0])
+def test_robust_margin_row(delta):
+    """``position.cbf_margin`` δ: the returned f* satisfies A·f + c − m δ ‖A‖ ≥ 0, i.e. the ψ2
+    row holds for every unmodelled acceleration ‖d‖ ≤ δ (checked at the worst d = −δ r/‖r‖), and
+    brakes harder than without the margin."""
+    p = Params.paper().with_overrides({"position": {"cbf_margin": delta}})
+    _, cmd, st, rows = _head_on(p)
+    f = cmd.info["f_star"]
+    pc, m = p.position, p.vehicle.m
+    terms = cf.position_cbf_batch(st.x, st.v, rows, m=m, beta=pc.cbf_beta, alpha1=pc.cbf_alpha1,
+                                  alpha2=pc.cbf_alpha2)
+    A, c = terms.A[0], terms.c[0]
+    assert float(A @ f + c - m * delta * np.linalg.norm(A)) >= -1e-9
+    r = st.x - rows[0, 0:3]
+    d = -delta * r / np.linalg.norm(r)                   # pushes toward the sphere
+    assert float(A @ (f + m * d) + c) >= -1e-9           # the row with the disturbed force
+    _, cmd0, _, _ = _head_on(Params.paper())
+    assert f[1] < cmd0.info["f_star"][1] - 0.1
+
+
+def test_robust_margin_under_mass_mismatch():
+    """Static seed 149 with the combined faults of issue 5 (true mass 10 % above the model, 5 cm
+    obstacle noise, 10 ms latency): with δ = 0 the heavier vehicle sags 0.5 N below the model onto
+    a sphere beneath it while every nominal row holds (measured clearance −0.006 m); with
+    δ = 1 m/s² the rows absorb the sag and the run keeps > 5 cm clearance (measured 0.127 m)."""
+    from quadgen import scenario
+
+    sc = scenario.load("static").replace(faults={"mass_factor": 1.1, "position_noise_m": 0.05, "latency_s": 0.01})
+    ctl = SequentialController(sc.params().with_overrides({"position": {"cbf_margin": 1.0}}))
+    r = sim.run(sc, seed=149, controller=ctl)
+    assert not r.summary["collided"] and r.summary["min_clearance_m"] > 0.05
