@@ -99,6 +99,14 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   latency): δ = 1 removes both collisions of static seeds 0–199 (134, 149), but keeps the vehicle
   ~0.3 m from every sphere and leaves static seeds 1, 5, 7 1.2–3.6 m behind at 15 s — hence off by
   default.
+* Disturbance observer (``position.observer_tau`` τ = 0.1 s, ``observer_max`` = 0.3 g; τ = 0
+  switches it off): d̂ of m v' = F R e3 − m g e3 + m d (:meth:`SequentialController._observe`)
+  enters the position level as m v' = f + m d̂ — the CLF QP (LfV + m LgV·d̂, cost from
+  m (a_d − d̂)) and every position-barrier row (c + m A·d̂). ``info['d_hat']``. Why: under the
+  combined faults (true mass 10 % above the model) the tracking loop, which has no integral
+  action, sagged ~0.1 m and the heavier vehicle settled onto a sphere beneath it while every
+  nominal row held (static seeds 134, 149 of 0–199 collided); with the observer both keep
+  > 2.5 cm and nominal runs are unchanged to the millimetre (d̂ ≈ 0 without mismatch).
 * Thrust: F_c = max(0, T·R e3), the commanded thrust vector projected on the current body axis
   (as in Lee, Leok & McClamroch's geometric controller; ``position.thrust_projection = false``
   gives DESIGN's F_c = ‖T‖). While the attitude is far from R_c (tens of degrees after an
@@ -204,6 +212,8 @@ class SequentialController:
         self._v_alpha = float(pos.v_alpha)
         self._thrust_proj = bool(pos.thrust_projection)
         self._pcbf_margin = float(pos.cbf_margin)
+        self._dob_tau = float(pos.observer_tau)
+        self._dob_max = float(pos.observer_max) * float(params.vehicle.g)
         self._oqp = OrientationQP(params)
         self._Fs = self._oqp.Fs
         self._Fs2 = self._Fs * self._Fs
@@ -225,6 +235,8 @@ class SequentialController:
         """Forget all history: Ω_c filter, OSQP warm start, tick counter."""
         self._rate.reset()
         self._oqp.reset()
+        self._dob_last = None
+        self._d_hat = np.zeros(3)
         self._stale = False
         self.ticks = 0
 
@@ -267,7 +279,13 @@ class SequentialController:
         mg = m * g
         # ---------------- position level
         pc = self._k_pos(x, v, ref.x, ref.v, ref.a, m=m, k1=self.k1, eps1=self.eps1)
-        f_star, pos_active, pos_feasible = self._pos_qp.solve(pc.V, pc.LfV, pc.LgV, ref.a)
+        d_hat = self._observe(t, v, R) if self._dob_tau > 0.0 else None
+        if d_hat is None:
+            f_star, pos_active, pos_feasible = self._pos_qp.solve(pc.V, pc.LfV, pc.LgV, ref.a)
+        else:  # m v' = f + m d̂: V̇ = LgV·f + (LfV + m LgV·d̂), cost from m (a_d − d̂)
+            f_star, pos_active, pos_feasible = self._pos_qp.solve(
+                pc.V, pc.LfV + m * float(pc.LgV @ d_hat), pc.LgV, ref.a - d_hat)
+            info["d_hat"] = d_hat
         n_in = rows.shape[0]
         pcbf_active = False
         pcbf_feasible = True
@@ -292,6 +310,8 @@ class SequentialController:
                     PA, Pc = sb.A.reshape(1, 3), np.array([sb.c])
                 else:
                     PA, Pc = np.vstack((PA, sb.A)), np.append(Pc, sb.c)
+            if PA is not None and d_hat is not None:  # rows on the force f + m d̂
+                Pc = Pc + m * (PA @ d_hat)
             if PA is not None and float((PA @ f_star + Pc).min()) < 0.0:
                 f_star, pcbf_feasible = project_halfspaces(f_star, self._Qinv_pos, np.ascontiguousarray(PA), Pc)
                 pcbf_active = True
@@ -428,10 +448,38 @@ class SequentialController:
             touching=touching, h_negative=hneg, n_obstacles=n_in,
             iterations=iters, solve_time=solve_time, solver_status=qstat,
         )
+        if self._dob_tau > 0.0:
+            self._dob_last = (t, v.copy(), F, R[:, 2].copy())
         return Command(F=F, M=M, status=status, info=info)
 
     # ------------------------------------------------------------------ helpers
+    def _observe(self, t, v, R):
+        """Disturbance observer of the translational model m v' = F R e3 − m g e3 + m d
+        (eq. 5 with an unmodelled acceleration d: mass mismatch, drag, wind): the residual of the
+        measured acceleration (v − v_prev)/Δt against the model with the thrust F_prev applied
+        over the last tick along the mean body axis, low-passed with time constant τ and limited
+        to ‖d̂‖ ≤ d_max. Returns d̂ (3,); zero until two consecutive ticks ≤ 50 ms apart."""
+        last = self._dob_last
+        if last is not None:
+            t0, v0, F0, b0 = last
+            dt = t - t0
+            if 0.0 < dt <= 0.05:
+                b = 0.5 * (b0 + R[:, 2])
+                a_model = (F0 / self.m) * b
+                a_model[2] -= self.g
+                resid = (v - v0) / dt - a_model
+                k = dt / (self._dob_tau + dt)
+                d = self._d_hat + k * (resid - self._d_hat)
+                n = float(np.sqrt(d @ d))
+                if not np.isfinite(n):
+                    d = np.zeros(3)
+                elif n > self._dob_max:
+                    d *= self._dob_max / n
+                self._d_hat = d
+        return self._d_hat
+
     def _invalid(self, why):
+        self._dob_last = None  # no valid measurement this tick: restart the residual
         info = dict(fallback_reason="invalid_state", error=why, h=np.zeros(0), slack=np.zeros(0),
                     kept=np.zeros(0, dtype=int), dropped=0, iterations=0, solve_time=0.0)
         return Command(F=self._hover, M=np.zeros(3), status="fallback", info=info)

@@ -187,6 +187,8 @@ class PositionGains(_Section):
     see the controller module docstring. ``thrust_projection``: F_c = max(0, T·R e3) (default)
     instead of ‖T‖ (DESIGN §4); see the controller module docstring. ``cbf_margin`` δ ≥ 0 (m/s²):
     the obstacle rows hold for any unmodelled acceleration ‖d‖ ≤ δ (0: exact model, default).
+    ``observer_tau`` τ (s, 0 = off) and ``observer_max`` (in g): the disturbance observer of the
+    position level (controller module docstring).
     """
 
     k1: float = 4.0
@@ -203,6 +205,8 @@ class PositionGains(_Section):
     v_alpha: float = 2.0
     thrust_projection: bool = True
     cbf_margin: float = 0.0
+    observer_tau: float = 0.1
+    observer_max: float = 0.3
 
     def __post_init__(self):
         t = "position"
@@ -228,13 +232,16 @@ class PositionGains(_Section):
             _fail(t, "thrust_projection", f"must be true or false, got {self.thrust_projection!r}")
         object.__setattr__(self, "thrust_projection", bool(self.thrust_projection))
         object.__setattr__(self, "cbf_margin", _pos(t, "cbf_margin", self.cbf_margin, strict=False))
+        object.__setattr__(self, "observer_tau", _pos(t, "observer_tau", self.observer_tau, strict=False))
+        object.__setattr__(self, "observer_max", _pos(t, "observer_max", self.observer_max))
 
     def to_dict(self):
         return dict(k1=self.k1, eps1=self.eps1, eta1=self.eta1, Q=_mat_out(self.Q), solver=self.solver,
                     max_tilt_deg=self.max_tilt_deg, cbf=self.cbf, cbf_beta=self.cbf_beta,
                     cbf_alpha1=self.cbf_alpha1, cbf_alpha2=self.cbf_alpha2, v_max=self.v_max,
                     v_alpha=self.v_alpha,
-                    thrust_projection=self.thrust_projection, cbf_margin=self.cbf_margin)
+                    thrust_projection=self.thrust_projection, cbf_margin=self.cbf_margin,
+                    observer_tau=self.observer_tau, observer_max=self.observer_max)
 
 
 @dataclass(frozen=True, eq=False)

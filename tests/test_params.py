@@ -81,6 +81,8 @@ def test_with_overrides_is_new_and_validated():
     ({"position": {"v_alpha": 0.0}}, r"\[position\] v_alpha: must be > 0"),
     ({"position": {"thrust_projection": "yes"}}, r"\[position\] thrust_projection: must be true or false"),
     ({"position": {"cbf_margin": -0.5}}, r"\[position\] cbf_margin: must be >= 0"),
+    ({"position": {"observer_tau": -0.1}}, r"\[position\] observer_tau: must be >= 0"),
+    ({"position": {"observer_max": 0.0}}, r"\[position\] observer_max: must be > 0"),
 ])
 def test_validation_messages(overrides, pattern):
     with pytest.raises(ParamsError, match=pattern):
