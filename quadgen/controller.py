@@ -2,8 +2,8 @@
 
 One tick of :meth:`SequentialController.step`::
 
-    position QP (closed form)  →  f*  →  position barriers (projection if a row is violated)
-    →  T = f* + m g e3 (tilt-limited)  →  F_c, R_c
+    disturbance estimate d̂  →  position QP (closed form)  →  f*  →  position barriers
+    (projection if a row is violated)  →  T = f* + m g e3 (tilt-limited)  →  F_c = T·R e3, R_c
     Ω_c, Ω̇_c (attitude_reference.CommandRate)  →  attitude CLF V_R, LfV, LgV
     CBF terms of every reported obstacle (one batched kernel call)  →  keep ≤ max_obstacles
     orientation QP on the persistent OSQP workspace  →  F, M  →  clip  →  verify rows
