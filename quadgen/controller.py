@@ -99,14 +99,17 @@ Design choices (numbers from this machine; see the issue-3 closing note)
   latency): δ = 1 removes both collisions of static seeds 0–199 (134, 149), but keeps the vehicle
   ~0.3 m from every sphere and leaves static seeds 1, 5, 7 1.2–3.6 m behind at 15 s — hence off by
   default.
-* Disturbance observer (``position.observer_tau`` τ = 0.1 s, ``observer_max`` = 0.3 g; τ = 0
+* Disturbance observer (``position.observer_tau`` τ = 0.5 s, ``observer_max`` = 0.3 g; τ = 0
   switches it off): d̂ of m v' = F R e3 − m g e3 + m d (:meth:`SequentialController._observe`)
   enters the position level as m v' = f + m d̂ — the CLF QP (LfV + m LgV·d̂, cost from
   m (a_d − d̂)) and every position-barrier row (c + m A·d̂). ``info['d_hat']``. Why: under the
   combined faults (true mass 10 % above the model) the tracking loop, which has no integral
   action, sagged ~0.1 m and the heavier vehicle settled onto a sphere beneath it while every
   nominal row held (static seeds 134, 149 of 0–199 collided); with the observer both keep
-  > 2.5 cm and nominal runs are unchanged to the millimetre (d̂ ≈ 0 without mismatch).
+  > 1.5 cm and nominal runs are unchanged to the millimetre (d̂ ≈ 0 without mismatch). τ: a mass
+  error makes d proportional to the thrust vector, so d̂ is a lagged copy of the tilt; at
+  τ = 0.1 s that delayed horizontal feedback grew into an oscillation while static seed 172 sat
+  wedged between noisy spheres for 7 s, and it flew into one (−0.49 m); at τ = 0.5 s it stays put.
 * Thrust: F_c = max(0, T·R e3), the commanded thrust vector projected on the current body axis
   (as in Lee, Leok & McClamroch's geometric controller; ``position.thrust_projection = false``
   gives DESIGN's F_c = ‖T‖). While the attitude is far from R_c (tens of degrees after an

@@ -205,7 +205,7 @@ class PositionGains(_Section):
     v_alpha: float = 2.0
     thrust_projection: bool = True
     cbf_margin: float = 0.0
-    observer_tau: float = 0.1
+    observer_tau: float = 0.5
     observer_max: float = 0.3
 
     def __post_init__(self):
