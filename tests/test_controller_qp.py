@@ -124,8 +124,11 @@ def test_position_qp_osqp_matches_closed_form():
 
 def test_position_qp_osqp_option_flies_like_closed_form():
     rng = np.random.default_rng(4)
-    c1 = SequentialController(Params.paper())
-    c2 = SequentialController(Params.paper().with_overrides({"position": {"solver": "osqp"}}))
+    # random states are not a trajectory: the disturbance observer would read their velocity
+    # jumps as a (saturated) disturbance and feed each solver's slightly different last thrust back
+    p = Params.paper().with_overrides({"position": {"observer_tau": 0.0}})
+    c1 = SequentialController(p)
+    c2 = SequentialController(p.with_overrides({"position": {"solver": "osqp"}}))
     for i in range(50):
         state, ref, rows = random_case(rng)
         a, b = c1.step(i * 1e-3, state, ref, rows), c2.step(i * 1e-3, state, ref, rows)
