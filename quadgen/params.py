@@ -65,6 +65,12 @@ def _num(table, key, v):
     return f
 
 
+def _bool(table, key, v):
+    if not isinstance(v, bool):
+        _fail(table, key, f"must be true or false, got {v!r}")
+    return v
+
+
 def _choice(table, key, v, options):
     if v not in options:
         _fail(table, key, f"must be one of {options}, got {v!r}")
@@ -228,9 +234,7 @@ class PositionGains(_Section):
         object.__setattr__(self, "cbf_alpha2", _pos(t, "cbf_alpha2", self.cbf_alpha2))
         object.__setattr__(self, "v_max", _pos(t, "v_max", self.v_max, strict=False))
         object.__setattr__(self, "v_alpha", _pos(t, "v_alpha", self.v_alpha))
-        if not isinstance(self.thrust_projection, (bool, np.bool_)):
-            _fail(t, "thrust_projection", f"must be true or false, got {self.thrust_projection!r}")
-        object.__setattr__(self, "thrust_projection", bool(self.thrust_projection))
+        _bool(t, "thrust_projection", self.thrust_projection)
         object.__setattr__(self, "cbf_margin", _pos(t, "cbf_margin", self.cbf_margin, strict=False))
         object.__setattr__(self, "observer_tau", _pos(t, "observer_tau", self.observer_tau, strict=False))
         object.__setattr__(self, "observer_max", _pos(t, "observer_max", self.observer_max))
@@ -378,8 +382,7 @@ class Solver(_Section):
             _fail(t, "warm_max_iter", f"must be an integer >= 1, got {wi!r}")
         object.__setattr__(self, "warm_max_iter", int(wi))
         for key in ("polish", "inactive_shortcut"):
-            if not isinstance(getattr(self, key), bool):
-                _fail(t, key, f"must be true or false, got {getattr(self, key)!r}")
+            _bool(t, key, getattr(self, key))
         object.__setattr__(self, "slack_linear", _pos(t, "slack_linear", self.slack_linear))
         object.__setattr__(self, "slack_linear_infeasible",
                            _pos(t, "slack_linear_infeasible", self.slack_linear_infeasible))
